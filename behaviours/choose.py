@@ -1,0 +1,52 @@
+"""Leaves: take the next best body pose + grasp from the plan, and give up on a failed one."""
+
+from __future__ import annotations
+
+from py_trees.common import Status
+
+from behaviours import keys
+from behaviours.skill import Skill, SkillFailure
+
+
+class ChooseNextPair(Skill):
+    """Writes the best body pose + grasp not yet given up on; fails when none is left."""
+
+    def __init__(self, name: str = "choose body pose and grasp", *, plan_key: str = keys.PLAN,
+                 choice_key: str = keys.CHOICE, goal_key: str = keys.BODY_GOAL):
+        super().__init__(name, reads={"plan": plan_key}, writes={"choice": choice_key, "goal": goal_key})
+
+    def steps(self):
+        plan = self.require("plan")
+        choice = plan.next_choice()
+        if choice is None:
+            raise SkillFailure("every feasible body pose + grasp pair has failed")
+        self.write("choice", choice)
+        self.write("goal", choice.body_pose)
+        self.recorder.poses("world/choice/body", choice.body_pose[None], length=0.4)
+        self.recorder.poses("world/choice/grasp", choice.grasp_pose[None], length=0.12)
+        self.feedback_message = (f"body pose {choice.body_index} + grasp {choice.grasp_index} "
+                                 f"(score {choice.score:.3f}, {plan.remaining()} pairs left)")
+        yield from ()
+
+
+class GiveUpChoice(Skill):
+    """Marks the current choice as failed (its body pose, or just the pair) and fails, so the
+    enclosing retry takes the next one. Put it after the leaf it recovers in a Selector."""
+
+    def __init__(self, name: str, *, scope: str, plan_key: str = keys.PLAN,
+                 choice_key: str = keys.CHOICE):
+        if scope not in ("body", "pair"):
+            raise ValueError(f"scope must be 'body' or 'pair', got {scope!r}")
+        super().__init__(name, reads={"plan": plan_key, "choice": choice_key})
+        self.scope = scope
+
+    def update(self) -> Status:
+        plan, choice = self.read("plan"), self.read("choice")
+        if plan is not None and choice is not None:
+            if self.scope == "body":
+                plan.failed_bodies.add(choice.body_index)
+            else:
+                plan.failed_pairs.add((choice.body_index, choice.grasp_index))
+        what = "body pose" if self.scope == "body" else "body pose + grasp pair"
+        self.feedback_message = f"gave up on this {what}; trying the next"
+        return Status.FAILURE

@@ -1,0 +1,21 @@
+"""Small condition leaves for composing trees."""
+
+from __future__ import annotations
+
+import py_trees
+from py_trees.common import Access, Status
+
+
+class BlackboardFlagIsFalse(py_trees.behaviour.Behaviour):
+    """SUCCESS when the boolean under ``key`` is False or unset, FAILURE when it is True."""
+
+    def __init__(self, name: str, *, key: str):
+        super().__init__(name=name)
+        self.key = key
+        self.board = self.attach_blackboard_client(name=name)
+        self.board.register_key(key=key, access=Access.READ)
+
+    def update(self) -> Status:
+        flag = self.board.get(self.key) if self.board.exists(self.key) else False
+        self.feedback_message = f"{self.key} is {bool(flag)}"
+        return Status.FAILURE if flag else Status.SUCCESS

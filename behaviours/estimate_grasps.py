@@ -1,0 +1,40 @@
+"""Leaf: estimate grasps on the target's points (several rotations, filtered as the paper does)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from behaviours import keys
+from behaviours.skill import Compute, Skill, SkillFailure
+
+
+class EstimateGrasps(Skill):
+    """Runs the configured grasp estimator (``perception.get("grasp_estimator")``) on the object.
+
+    The scene (scan minus the object) is passed for collision checks. Fails when no grasp survives.
+    """
+
+    def __init__(self, name: str = "estimate grasps", *, target_key: str = keys.TARGET,
+                 scan_key: str = keys.SCAN, grasps_key: str = keys.GRASPS):
+        super().__init__(name, reads={"target": target_key, "scan": scan_key},
+                         writes={"grasps": grasps_key})
+
+    def steps(self):
+        target = self.require("target")
+        scan = self.require("scan")
+        estimator = yield Compute(self.resources.perception.get, ("grasp_estimator",))
+        scene = yield Compute(_scene_without, (scan, target))
+        grasps = yield Compute(estimator.estimate, (target.points, scene))
+        if len(grasps) == 0:
+            raise SkillFailure(f"no feasible grasp on the object ({len(target.points)} points)")
+        self.write("grasps", grasps)
+        self.recorder.poses("world/grasps", grasps.poses, scores=grasps.scores, length=0.08)
+        self.feedback_message = f"{len(grasps)} grasps, best score {grasps.scores[0]:.2f}"
+
+
+def _scene_without(scan, target):
+    """Scan points that are not the target's (for collision checks)."""
+    keep = np.ones(len(scan.points), dtype=bool)
+    if getattr(target, "point_indices", None) is not None and len(target.point_indices):
+        keep[target.point_indices] = False
+    return scan.points[keep]

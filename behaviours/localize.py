@@ -1,0 +1,66 @@
+"""Leaves: find the queried object, in the pre-scan (open-vocabulary masks) or again in view."""
+
+from __future__ import annotations
+
+from behaviours import keys
+from behaviours.skill import Compute, Skill, SkillFailure
+from perception.geometry import look_at_pose, transform_points
+from perception.query import match_query
+from perception.relocalize import observed_target, segment_near
+
+
+class LocalizeObject(Skill):
+    """Matches the query against the scan's mask features; writes the object's points and centroid.
+
+    Fails with the best candidates listed when no mask is similar enough to the query.
+    """
+
+    def __init__(self, name: str = "localize object", *, threshold: float = 0.5,
+                 query_key: str = keys.QUERY, scan_key: str = keys.SCAN,
+                 target_key: str = keys.TARGET, lost_key: str = keys.TARGET_LOST):
+        super().__init__(name, reads={"query": query_key, "scan": scan_key},
+                         writes={"target": target_key, "lost": lost_key})
+        self.threshold = threshold
+
+    def steps(self):
+        query = self.require("query")
+        scan = self.require("scan")
+        if not isinstance(query, str) or not query.strip():
+            raise SkillFailure("the query is empty: say what to look for, e.g. \"watering can\"")
+        encoder = yield Compute(self.resources.perception.get, ("text_encoder",))
+        match = yield Compute(match_query, (scan, encoder, query), {"threshold": self.threshold})
+        self.write("target", match)
+        self.write("lost", False)
+        self.recorder.points("world/target", match.points, colors=[255, 60, 60], radii=0.01)
+        self.feedback_message = (f"'{query}' is mask {match.mask_index} (similarity "
+                                 f"{match.score:.2f}, {len(match.points)} points)")
+
+
+class ObserveTarget(Skill):
+    """Looks at the object's last known position with the hand camera and re-segments it there.
+
+    Used after the object moved (knocked, slipped): the pre-scan no longer shows where it is.
+    """
+
+    def __init__(self, name: str = "observe target", *, radius: float = 0.3,
+                 target_key: str = keys.TARGET, lost_key: str = keys.TARGET_LOST):
+        super().__init__(name, reads={"target": target_key},
+                         writes={"target": target_key, "lost": lost_key})
+        self.radius = radius
+
+    def steps(self):
+        target = self.require("target")
+        body = self.robot.state().body_pose
+        eye = transform_points(body, [[0.45, 0.0, 0.45]])[0]
+        yield self.robot.move_hand([look_at_pose(eye, target.centroid)])
+        capture = self.robot.capture_hand()
+        self.recorder.camera("world/hand_camera", capture.intrinsics, capture.camera_pose)
+        self.recorder.image("world/hand_camera/color", capture.color)
+        self.recorder.depth("world/hand_camera/depth", capture.depth)
+        points = yield Compute(segment_near, (capture, target.centroid, self.radius))
+        if len(points) < 20:
+            raise SkillFailure(f"the object is not within {self.radius} m of where it was last seen")
+        self.write("target", observed_target(target, points))
+        self.write("lost", False)
+        self.recorder.points("world/target", points, colors=[255, 160, 60], radii=0.01)
+        self.feedback_message = f"object seen again: {len(points)} points"

@@ -1,0 +1,46 @@
+"""Leaf: sample body poses around the target and pick body pose + grasp by joint optimisation."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from behaviours import keys
+from behaviours.fetch_plan import FetchPlan
+from behaviours.skill import Compute, Skill
+from perception.body_planning import plan_body_poses
+from perception.joint_optimisation import JointWeights, joint_scores
+
+
+def _plan(target, grasps, obstacles, weights: JointWeights, radii, per_ring):
+    candidates = plan_body_poses(target.points, obstacles, radii=radii, per_ring=per_ring,
+                                 lambda_item=weights.lambda_item)
+    body_poses = np.stack([c.pose for c in candidates])
+    scores = joint_scores(grasps.scores, grasps.approaches, grasps.translations, body_poses,
+                          np.array([c.score for c in candidates]), target.centroid, weights)
+    return candidates, FetchPlan(scores, body_poses, grasps.poses, grasps.widths)
+
+
+class PlanBodyPose(Skill):
+    """Rings of body poses around the target (inside the scan, line of sight, footprint free),
+    scored by obstacle and target distance, then ranked jointly with the grasps (paper eq. 1)."""
+
+    def __init__(self, name: str = "plan body pose", *, weights: JointWeights = JointWeights(),
+                 radii: tuple[float, ...] = (0.65, 0.8), per_ring: int = 16,
+                 target_key: str = keys.TARGET, grasps_key: str = keys.GRASPS,
+                 obstacles_key: str = keys.OBSTACLES, candidates_key: str = keys.BODY_CANDIDATES,
+                 plan_key: str = keys.PLAN):
+        super().__init__(name, reads={"target": target_key, "grasps": grasps_key,
+                                      "obstacles": obstacles_key},
+                         writes={"candidates": candidates_key, "plan": plan_key})
+        self.weights, self.radii, self.per_ring = weights, radii, per_ring
+
+    def steps(self):
+        target, grasps = self.require("target"), self.require("grasps")
+        candidates, plan = yield Compute(_plan, (target, grasps, self.require("obstacles"),
+                                                 self.weights, self.radii, self.per_ring))
+        self.write("candidates", candidates)
+        self.write("plan", plan)
+        self.recorder.poses("world/body_candidates", plan.body_poses,
+                            scores=np.array([c.score for c in candidates]), length=0.3)
+        self.feedback_message = (f"{len(candidates)} body poses, {plan.remaining()} feasible "
+                                 f"body+grasp pairs")

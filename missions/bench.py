@@ -1,0 +1,118 @@
+"""``spot-compose bench``: seeded simulated trials, the paper's Table I layout and skill times."""
+
+from __future__ import annotations
+
+import json
+import statistics
+from collections import defaultdict
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from missions.runner import RunOptions, run_mission
+from missions.simulation import simulated_site
+from perception.text_encoder import MiniLMEncoder
+from robot.sim.world_model import Difficulty
+
+LEVELS = (Difficulty.EASY, Difficulty.MEDIUM, Difficulty.HARD)
+CELLS = [(obj, place) for obj in LEVELS for place in LEVELS]
+
+
+@dataclass
+class Trial:
+    """One benchmark trial and how it ended."""
+
+    seed: int
+    object: str
+    object_difficulty: str
+    placement: str
+    success: bool
+    failed_leaf: str | None
+    reason: str
+    robot_time: float
+    wall_time: float
+    delivered: bool  # ground truth: the object ended up near the start
+
+
+def _delivered(site, start: np.ndarray, tolerance: float = 1.5) -> bool:
+    """Ground truth (scoring only): is the target body within ``tolerance`` m of the start?"""
+    target = site.world.bodies[site.world.target]
+    return float(np.linalg.norm(target.pose[:2, 3] - start[:2, 3])) < tolerance
+
+
+def run_fetch_trial(seed: int, cell: tuple[Difficulty, Difficulty], recovery: bool,
+                    encoder, record: bool, logs_dir: Path) -> tuple[Trial, dict]:
+    """Run one fetch trial in the room for ``seed`` with its target in difficulty ``cell``."""
+    site = simulated_site(seed, object_difficulty=cell[0], placement=cell[1], text_encoder=encoder)
+    target = site.world.bodies[site.world.target]
+    start = site.robot.true_body_pose()
+    options = RunOptions(recovery=recovery, record=record, logs_dir=logs_dir, seed=seed,
+                         run_name=f"bench-fetch-seed{seed}",
+                         perception={"text_encoder": lambda: encoder})
+    result = run_mission("fetch", target.label, site.robot, site.scan_folder, options)
+    delivered = _delivered(site, start)
+    trial = Trial(seed, target.label, cell[0].value, cell[1].value, result.success and delivered,
+                  result.failed_leaf, result.reason if result.success <= delivered else
+                  "mission reported success but the object is not at the start",
+                  result.robot_time, result.wall_time, delivered)
+    return trial, result.compute_times
+
+
+def _table(trials: list[Trial]) -> tuple[str, dict[str, float]]:
+    cells: dict[str, list[bool]] = defaultdict(list)
+    for trial in trials:
+        cells[f"{trial.object_difficulty}/{trial.placement}"].append(trial.success)
+    rates = {cell: sum(v) / len(v) for cell, v in cells.items()}
+    header = "object \\ placement"
+    lines = [f"{header:<20}" + "".join(f"{p.value:>14}" for p in LEVELS)]
+    for obj in LEVELS:
+        row = f"{obj.value:<20}"
+        for place in LEVELS:
+            outcomes = cells.get(f"{obj.value}/{place.value}", [])
+            cell = f"{sum(outcomes)}/{len(outcomes)} ({100 * sum(outcomes) / len(outcomes):.0f}%)" if outcomes else "-"
+            row += f"{cell:>14}"
+        lines.append(row)
+    return "\n".join(lines), rates
+
+
+def run_bench(mission: str, *, trials: int, seed: int, recovery: bool, json_path: Path | None,
+              record: bool = False, logs_dir: Path = Path("logs")) -> int:
+    """Run the trials, print the success table and per-skill times, optionally write JSON."""
+    if mission != "fetch":
+        raise ValueError(f"no benchmark for mission {mission!r} yet")
+    if trials <= 0:
+        raise ValueError(f"--trials must be positive, got {trials}")
+    encoder = MiniLMEncoder()
+    results: list[Trial] = []
+    compute: dict[str, list[float]] = defaultdict(list)
+    for index in range(trials):
+        trial, times = run_fetch_trial(seed + index, CELLS[index % len(CELLS)], recovery, encoder,
+                                       record, logs_dir)
+        results.append(trial)
+        for job, values in times.items():
+            compute[job].extend(values)
+        mark = "ok  " if trial.success else "FAIL"
+        why = "" if trial.success else f"  {trial.failed_leaf}: {trial.reason}"
+        print(f"[{mark}] seed {trial.seed:4d} {trial.object:<14} {trial.object_difficulty:>6}/"
+              f"{trial.placement:<6} robot {trial.robot_time:6.1f} s wall {trial.wall_time:5.1f} s{why}",
+              flush=True)
+    table, rates = _table(results)
+    success_rate = sum(t.success for t in results) / len(results)
+    print(f"\nfetch success {success_rate:.0%} over {len(results)} trials "
+          f"(recovery {'on' if recovery else 'off'})\n")
+    print(table)
+    print("\ntime per skill (wall seconds per call, this machine):")
+    skill_times = {job: {"mean": statistics.fmean(v), "max": max(v), "calls": len(v)}
+                   for job, v in sorted(compute.items())}
+    for job, stats in skill_times.items():
+        print(f"  {job:<55} mean {stats['mean']:7.3f}  max {stats['max']:7.3f}  ({stats['calls']} calls)")
+    walls = [t.wall_time for t in results]
+    print(f"\nwall time per trial: mean {statistics.fmean(walls):.1f} s, max {max(walls):.1f} s")
+    if json_path is not None:
+        json_path.write_text(json.dumps({
+            "mission": mission, "recovery": recovery, "success_rate": success_rate,
+            "trials": [asdict(t) for t in results], "cells": rates, "skill_times": skill_times,
+        }, indent=2))
+        print(f"results written to {json_path}")
+    return 0

@@ -1,0 +1,169 @@
+"""The executive: ticks a mission tree at a fixed rate, records every tick, and always ends safely.
+
+On a robot, ticks follow the wall clock. In simulation they run in lockstep with the simulated
+clock: each tick advances robot time by one period, as fast as the computer allows, except while
+a perception job is computing, when ticks follow the wall clock so that compute time counts as
+robot time too. Whatever happens (success, a failing leaf, a tripped guard, an exception, Ctrl-C)
+the robot is stopped, the tree shut down and the recording closed.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import py_trees
+from py_trees.common import Status
+
+from behaviours.context import Resources
+
+
+@dataclass(frozen=True)
+class LeafFailure:
+    """A leaf that failed, when (robot time) and why."""
+
+    leaf: str
+    path: str
+    reason: str
+    time: float
+
+
+@dataclass
+class MissionResult:
+    """How a run ended: success, or the leaf that failed and why; robot and wall time."""
+
+    mission: str
+    success: bool
+    reason: str
+    failed_leaf: str | None
+    failures: list[LeafFailure]
+    robot_time: float
+    wall_time: float
+    ticks: int
+    recording: Path | None = None
+    skill_times: dict[str, float] = field(default_factory=dict)  # leaf name -> robot seconds RUNNING
+    compute_times: dict[str, list[float]] = field(default_factory=dict)  # job -> wall seconds each
+    blackboard: dict[str, Any] = field(default_factory=dict)
+
+    def summary(self) -> str:
+        head = "SUCCESS" if self.success else f"FAILURE in '{self.failed_leaf}'"
+        lines = [f"{self.mission}: {head}: {self.reason}",
+                 f"  robot time {self.robot_time:.1f} s, wall time {self.wall_time:.1f} s, "
+                 f"{self.ticks} ticks"]
+        recovered = [f for f in self.failures if f.leaf != self.failed_leaf or self.success]
+        if recovered:
+            lines.append(f"  recovered from {len(recovered)} failure(s):")
+            lines += [f"    t={f.time:6.1f} s  {f.leaf}: {f.reason}" for f in recovered[-8:]]
+        return "\n".join(lines)
+
+
+def _path_of(node: py_trees.behaviour.Behaviour) -> str:
+    names = []
+    while node is not None:
+        names.append(node.name)
+        node = node.parent
+    return "/".join(reversed(names))
+
+
+class Executive:
+    """Runs one mission tree to completion against a robot."""
+
+    def __init__(self, root: py_trees.behaviour.Behaviour, resources: Resources, *,
+                 rate_hz: float = 10.0, max_robot_time: float = 900.0,
+                 on_tick: Callable[[py_trees.behaviour.Behaviour, int], None] | None = None):
+        if rate_hz <= 0:
+            raise ValueError(f"rate_hz must be positive, got {rate_hz}")
+        self.root = root
+        self.resources = resources
+        self.period = 1.0 / rate_hz
+        self.max_robot_time = max_robot_time
+        self.on_tick = on_tick
+        self._last_status: dict[int, Status] = {}
+
+    def run(self, blackboard: dict[str, Any] | None = None) -> MissionResult:
+        """Set the tree up, tick it until it finishes, and report how it ended."""
+        robot, recorder, clock = self.resources.robot, self.resources.recorder, self.resources.robot.clock
+        for key, value in (blackboard or {}).items():
+            py_trees.blackboard.Blackboard.set(key, value)
+        failures: list[LeafFailure] = []
+        skill_times: dict[str, float] = {}
+        wall_start, robot_start = time.monotonic(), clock.now()
+        ticks, reason, failed_leaf = 0, "", None
+        try:
+            py_trees.trees.setup(self.root, timeout=60.0, resources=self.resources)
+            while True:
+                now = clock.now()
+                if now - robot_start > self.max_robot_time:
+                    reason, failed_leaf = f"mission exceeded {self.max_robot_time:.0f} s of robot time", "executive"
+                    break
+                if hasattr(recorder, "set_time"):
+                    recorder.set_time(ticks, now - robot_start, time.monotonic() - wall_start)
+                self.root.tick_once()
+                ticks += 1
+                self._collect(failures, skill_times, now - robot_start)
+                self._record(robot)
+                if self.on_tick is not None:
+                    self.on_tick(self.root, ticks)
+                if self.root.status != Status.RUNNING:
+                    break
+                self._wait(clock, self.resources.workers.busy())
+            if self.root.status == Status.SUCCESS:
+                reason = self.root.feedback_message or "mission complete"
+            elif not reason:
+                failed_leaf, reason = self._cause(failures)
+        except KeyboardInterrupt:
+            failed_leaf, reason = "executive", "interrupted by the operator (Ctrl-C)"
+        except Exception as error:  # never leave the robot walking because of a bug
+            failed_leaf, reason = "executive", f"{type(error).__name__}: {error}"
+            recorder.text("errors/executive", reason, level="ERROR")
+        finally:
+            robot.stop()
+            if self.root.status == Status.RUNNING:
+                self.root.stop(Status.INVALID)
+            self.root.shutdown()
+        success = self.root.status == Status.SUCCESS and failed_leaf is None
+        level = "INFO" if success else "ERROR"
+        recorder.text("mission", f"{'SUCCESS' if success else 'FAILURE'}: {reason}", level=level)
+        return MissionResult(
+            mission=self.root.name, success=success, reason=reason,
+            failed_leaf=None if success else failed_leaf, failures=failures,
+            robot_time=clock.now() - robot_start, wall_time=time.monotonic() - wall_start,
+            ticks=ticks, skill_times=skill_times,
+            compute_times={k: list(v) for k, v in self.resources.workers.timings.items()},
+            blackboard=dict(py_trees.blackboard.Blackboard.storage))
+
+    def _wait(self, clock, computing: bool) -> None:
+        if not clock.simulated:
+            time.sleep(self.period)  # real time: the robot moves on its own
+            return
+        if computing:
+            time.sleep(self.period)  # a job is computing: let robot time follow the wall clock
+        clock.advance(self.period)
+
+    def _collect(self, failures: list[LeafFailure], skill_times: dict[str, float], now: float) -> None:
+        """Note leaves that failed this tick and how long each leaf has been running."""
+        for node in self.root.iterate():
+            previous = self._last_status.get(id(node))
+            status = node.status
+            if status == Status.RUNNING and not node.children:
+                skill_times[node.name] = skill_times.get(node.name, 0.0) + self.period
+            if status == Status.FAILURE and previous != Status.FAILURE and not node.children:
+                failures.append(LeafFailure(node.name, _path_of(node), node.feedback_message, now))
+            self._last_status[id(node)] = status
+
+    def _cause(self, failures: list[LeafFailure]) -> tuple[str, str]:
+        """The leaf whose failure ended the mission: the guard if it tripped, else the last one."""
+        meaningful = [f for f in failures if not f.leaf.startswith("give up")]
+        if not failures:
+            return self.root.name, self.root.feedback_message or "the tree failed"
+        last = (meaningful or failures)[-1]
+        return last.leaf, last.reason
+
+    def _record(self, robot) -> None:
+        recorder = self.resources.recorder
+        if hasattr(recorder, "log_tree"):
+            recorder.log_tree(self.root)
+            recorder.log_robot_state(robot.state())
+            recorder.log_blackboard(dict(py_trees.blackboard.Blackboard.storage))

@@ -1,0 +1,97 @@
+"""The fetch mission: find an object from a query, grasp it, and bring it back to the start.
+
+    fetch (guarded)
+      safety guard                                every tick: e-stop, lease, faults, battery
+      fetch mission (Sequence, memory)
+        remember start, load scan, localize object
+        Retry "fetch attempts"                    a lost object is localized again
+          attempt (Sequence)
+            Selector: target where expected? | observe target
+            estimate grasps, plan body pose (joint optimisation)
+            Retry "try body poses and grasps"     next best pair after a failure
+              Sequence: choose pair,
+                        Selector(navigate | give up on the body pose),
+                        Selector(grasp | give up on the pair)
+        carry, return to start, release
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import py_trees
+from py_trees.composites import Selector, Sequence
+from py_trees.decorators import Retry
+
+from behaviours import keys
+from behaviours.choose import ChooseNextPair, GiveUpChoice
+from behaviours.conditions import BlackboardFlagIsFalse
+from behaviours.estimate_grasps import EstimateGrasps
+from behaviours.load_scan import LoadScan
+from behaviours.localize import LocalizeObject, ObserveTarget
+from behaviours.manipulation import Carry, GraspObject, Release
+from behaviours.mission_start import RememberStart
+from behaviours.navigate import Navigate
+from behaviours.plan_body_pose import PlanBodyPose
+from behaviours.safety import SafetyGuard
+from behaviours.timing import RobotTimeout
+
+
+@dataclass(frozen=True)
+class FetchConfig:
+    """Knobs of the fetch tree; ``recovery=False`` turns retries and fallbacks off."""
+
+    recovery: bool = True
+    attempts: int = 3  # localize-plan-grasp rounds
+    pairs_per_attempt: int = 4  # body pose + grasp pairs tried per round
+    query_threshold: float = 0.5
+    walk_timeout: float = 90.0  # seconds of robot time
+    grasp_timeout: float = 40.0
+
+
+def guarded(name: str, mission: py_trees.behaviour.Behaviour) -> py_trees.behaviour.Behaviour:
+    """The mission under the safety guard, which is ticked before it on every tick."""
+    return Sequence(name, memory=False, children=[SafetyGuard(), mission])
+
+
+def build_fetch_tree(config: FetchConfig = FetchConfig()) -> py_trees.behaviour.Behaviour:
+    """The fetch tree; run it with ``missions.executive.Executive``."""
+    attempts = config.attempts if config.recovery else 1
+    pairs = config.pairs_per_attempt if config.recovery else 1
+
+    try_pair = Sequence("try a body pose and grasp", memory=True, children=[
+        ChooseNextPair(),
+        Selector("walk there", memory=True, children=[
+            RobotTimeout("walk timeout", Navigate("navigate to body pose"), config.walk_timeout),
+            GiveUpChoice("give up on body pose", scope="body"),
+        ]),
+        Selector("grasp it", memory=True, children=[
+            RobotTimeout("grasp timeout", GraspObject(), config.grasp_timeout),
+            GiveUpChoice("give up on grasp", scope="pair"),
+        ]),
+    ])
+    attempt = Sequence("attempt", memory=True, children=[
+        Selector("know where the object is", memory=True, children=[
+            BlackboardFlagIsFalse("object where expected?", key=keys.TARGET_LOST),
+            ObserveTarget(),
+        ]),
+        EstimateGrasps(),
+        PlanBodyPose(),
+        Retry("try body poses and grasps", try_pair, num_failures=pairs),
+    ])
+    mission = Sequence("fetch mission", memory=True, children=[
+        RememberStart(),
+        LoadScan(),
+        LocalizeObject(threshold=config.query_threshold),
+        Retry("fetch attempts", attempt, num_failures=attempts),
+        Carry(),
+        RobotTimeout("return timeout", Navigate("return to start", goal_key=keys.START_POSE),
+                     config.walk_timeout),
+        Release(),
+    ])
+    return guarded("fetch", mission)
+
+
+def fetch_blackboard(query: str, scan_folder) -> dict[str, object]:
+    """The blackboard values the fetch tree needs before its first tick."""
+    return {keys.QUERY: query, keys.SCAN_FOLDER: scan_folder, keys.TARGET_LOST: False}

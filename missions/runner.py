@@ -1,0 +1,75 @@
+"""Running one mission end to end: tree, resources, recording, executive, result."""
+
+from __future__ import annotations
+
+import datetime
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import py_trees
+
+from behaviours.context import Perception, Resources, Workers
+from missions.executive import Executive, MissionResult
+from missions.fetch import FetchConfig, build_fetch_tree, fetch_blackboard
+from missions.recorder import RerunRecorder
+from perception.antipodal import AntipodalSampler
+from perception.text_encoder import MiniLMEncoder
+from robot.interface import Robot
+
+MISSIONS = ("fetch",)
+
+
+@dataclass
+class RunOptions:
+    """How to run a mission: recovery on or off, where to record, a live viewer, the tick rate."""
+
+    recovery: bool = True
+    logs_dir: Path = Path("logs")
+    viewer_url: str | None = None
+    record: bool = True
+    rate_hz: float = 10.0
+    seed: int = 0
+    run_name: str | None = None
+    on_tick: Callable | None = None
+    perception: dict[str, Callable] = field(default_factory=dict)  # overrides of the backends
+
+
+def default_perception(seed: int) -> dict[str, Callable]:
+    """The CPU perception backends that work on this machine."""
+    return {
+        "text_encoder": MiniLMEncoder,
+        "grasp_estimator": lambda: AntipodalSampler(seed=seed),
+    }
+
+
+def build_tree(mission: str, recovery: bool = True) -> py_trees.behaviour.Behaviour:
+    """The tree of a named mission."""
+    if mission == "fetch":
+        return build_fetch_tree(FetchConfig(recovery=recovery))
+    raise ValueError(f"unknown mission {mission!r}; known: {', '.join(MISSIONS)}")
+
+
+def run_mission(mission: str, query: str, robot: Robot, scan_folder: Path,
+                options: RunOptions = RunOptions()) -> MissionResult:
+    """Run ``mission`` for ``query`` on ``robot`` with the pre-scan in ``scan_folder``."""
+    py_trees.blackboard.Blackboard.clear()
+    tree = build_tree(mission, options.recovery)
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
+    name = options.run_name or f"{mission}-{stamp}"
+    recording = options.logs_dir / f"{name}.rrd"
+    perception = Perception({**default_perception(options.seed), **options.perception})
+    recorder = (RerunRecorder(recording, recording_name=name, viewer_url=options.viewer_url)
+                if options.record else None)
+    workers = Workers()
+    resources = Resources(robot=robot, workers=workers, perception=perception,
+                          **({"recorder": recorder} if recorder else {}))
+    executive = Executive(tree, resources, rate_hz=options.rate_hz, on_tick=options.on_tick)
+    try:
+        result = executive.run(fetch_blackboard(query, scan_folder))
+    finally:
+        workers.shutdown()
+        if recorder is not None:
+            recorder.close()
+    result.recording = recording if recorder else None
+    return result

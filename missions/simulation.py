@@ -1,0 +1,55 @@
+"""Setting up a simulated run: a seeded room, its pre-scan on disk, and a simulated Spot in it."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from robot.sim.prescan import world_from_scan_folder, write_prescan
+from robot.sim.rooms import generate_room, kind_for_query
+from robot.sim.spot import SimSpot
+from robot.sim.world_model import Difficulty, World
+
+
+@dataclass
+class SimulatedSite:
+    """A simulated room, the folder of its pre-scan and the simulated robot standing in it."""
+
+    world: World
+    scan_folder: Path
+    robot: SimSpot
+
+
+def simulated_site(seed: int, *, query: str | None = None, scene: Path | None = None,
+                   object_difficulty: Difficulty | None = None,
+                   placement: Difficulty | None = None, scans_dir: Path = Path("logs/scans"),
+                   text_encoder=None, noise: bool = True) -> SimulatedSite:
+    """A room for ``seed`` holding the kind of object ``query`` names (if the simulator knows it),
+    or the room recorded in the simulator-written scan folder ``scene``."""
+    if scene is not None:
+        world = world_from_scan_folder(scene)
+        folder = Path(scene)
+    else:
+        target = kind_for_query(query) if query else None
+        world = generate_room(seed, target_label=target, object_difficulty=object_difficulty,
+                              placement=placement)
+        name = "-".join(str(part) for part in (
+            f"seed{seed}", target or "any", object_difficulty and object_difficulty.value,
+            placement and placement.value) if part).replace(" ", "_")
+        folder = scans_dir / name
+        if not _is_complete_scan(folder):
+            if text_encoder is None:
+                raise ValueError("a text encoder is needed to write the simulated scan's mask features")
+            write_prescan(world, folder, seed=seed, encoder=text_encoder)
+    localisation = (0.03, 0.02) if noise else (0.0, 0.0)
+    robot = SimSpot(world, seed=seed, localisation_error=localisation, depth_noise=noise)
+    return SimulatedSite(world, folder, robot)
+
+
+def _is_complete_scan(folder: Path) -> bool:
+    """True when ``folder`` holds a simulated scan written to the end (scan.json is written last)."""
+    try:
+        return json.loads((folder / "scan.json").read_text()).get("simulated", False)
+    except (OSError, ValueError):
+        return False

@@ -1,0 +1,253 @@
+"""Where the body may stand to grasp or look at a target: candidates on rings around it.
+
+As in the paper: candidate body poses on rings around the target, facing it, kept when they lie
+inside the scan, the body's footprint is free and the shoulder has a line of sight to the target;
+scored s_body = d_obstacles - lambda_item * d_item. The scan's KD-trees live in an
+:class:`ObstacleMap`, built once per target and reused by re-planning and path planning.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from perception.joint_optimisation import JointWeights
+from robot.interface import SPOT, SpotGeometry
+
+FOOTPRINT_BAND = (0.05, 1.0)
+"""Heights above the floor whose points the body's footprint must avoid (metres)."""
+
+CHECKS = {
+    "in_bounds": "outside the scan bounds",
+    "collision_free": "footprint in collision",
+    "line_of_sight": "no line of sight to the target",
+}
+"""Each validity check of a candidate and how a failure of it reads."""
+
+
+class NoBodyPoseError(ValueError):
+    """No candidate passed every check; ``failures`` counts how many failed which check."""
+
+    def __init__(self, message: str, candidates: list["BodyCandidate"], failures: dict[str, int]):
+        super().__init__(message)
+        self.candidates = candidates
+        self.failures = failures
+
+
+@dataclass(frozen=True, eq=False)
+class BodyCandidate:
+    """A body pose (4x4, map frame, x axis facing the target) with its score and check results."""
+
+    pose: np.ndarray
+    score: float  # s_body = d_obstacles - lambda_item * d_item
+    d_obstacles: float  # floor-plane distance to the nearest non-target point in the footprint band
+    d_item: float  # distance from the body origin to the target centroid
+    radius: float  # the ring it was sampled on
+    in_bounds: bool
+    collision_free: bool
+    line_of_sight: bool
+
+    @property
+    def valid(self) -> bool:
+        return self.in_bounds and self.collision_free and self.line_of_sight
+
+    @property
+    def reason(self) -> str:
+        """Why the candidate is invalid ("" when valid)."""
+        return ", ".join(text for check, text in CHECKS.items() if not getattr(self, check))
+
+
+def _points(value, name: str) -> np.ndarray:
+    points = np.asarray(value, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
+        raise ValueError(f"{name} must be a non-empty (N, 3) array, got shape {points.shape}")
+    if not np.all(np.isfinite(points)):
+        raise ValueError(f"{name} must be finite")
+    return points
+
+
+@dataclass(frozen=True, eq=False)
+class ObstacleMap:
+    """KD-trees over a scan without the target: the footprint band in the floor plane, and all in 3D."""
+
+    floor_height: float
+    bounds: np.ndarray  # (2, 2): xy minimum and maximum of the whole scan
+    footprint_points: np.ndarray  # (P, 2) xy of the non-target points in the footprint band
+    footprint_tree: cKDTree
+    sight_tree: cKDTree  # every non-target point, for line-of-sight tests
+
+    @classmethod
+    def from_scan(
+        cls,
+        points: np.ndarray,
+        exclude: np.ndarray | None = None,
+        *,
+        floor_height: float | None = None,
+        band: tuple[float, float] = FOOTPRINT_BAND,
+    ) -> "ObstacleMap":
+        """Build the map from scan ``points`` (N, 3) minus ``exclude`` (a boolean mask or indices).
+
+        ``floor_height`` defaults to the 1st percentile of the scan's z; ``band`` is the footprint
+        height band above it.
+        """
+        points = _points(points, "points")
+        keep = np.ones(len(points), dtype=bool)
+        if exclude is not None:
+            exclude = np.asarray(exclude)
+            if exclude.dtype == bool:
+                if exclude.shape != (len(points),):
+                    raise ValueError(f"exclude mask must have shape ({len(points)},), got {exclude.shape}")
+                keep &= ~exclude
+            else:
+                if exclude.size and (exclude.min() < 0 or exclude.max() >= len(points)):
+                    raise ValueError(f"exclude indices must lie in [0, {len(points)})")
+                keep[exclude.astype(int)] = False
+        if not keep.any():
+            raise ValueError("exclude removes every scan point: nothing is left to plan against")
+        if not band[0] < band[1]:
+            raise ValueError(f"band must be (low, high) with low < high, got {band}")
+        floor = float(np.percentile(points[:, 2], 1.0)) if floor_height is None else float(floor_height)
+        rest = points[keep]
+        in_band = (rest[:, 2] >= floor + band[0]) & (rest[:, 2] <= floor + band[1])
+        footprint = np.ascontiguousarray(rest[in_band, :2])
+        return cls(
+            floor_height=floor,
+            bounds=np.stack([points[:, :2].min(axis=0), points[:, :2].max(axis=0)]),
+            footprint_points=footprint,
+            footprint_tree=cKDTree(footprint, balanced_tree=False, compact_nodes=False),
+            sight_tree=cKDTree(rest, balanced_tree=False, compact_nodes=False),
+        )
+
+
+def ring_poses(centre: np.ndarray, radii, per_ring: int, height: float) -> tuple[np.ndarray, np.ndarray]:
+    """Gravity-aligned poses (C, 4, 4) on rings around ``centre`` (xy) facing it, and their radii (C,).
+
+    Successive rings are turned by half a step so their candidates interleave.
+    """
+    radii = np.asarray(radii, dtype=float)
+    if radii.ndim != 1 or len(radii) == 0 or np.any(radii <= 0):
+        raise ValueError(f"radii must be a non-empty sequence of positive distances, got {radii}")
+    if per_ring < 1:
+        raise ValueError(f"per_ring must be at least 1, got {per_ring}")
+    step = 2 * np.pi / per_ring
+    angles = (np.arange(per_ring)[None, :] * step + np.arange(len(radii))[:, None] * step / 2).ravel()
+    ring_radii = np.repeat(radii, per_ring)
+    yaw = angles + np.pi
+    poses = np.repeat(np.eye(4)[None], len(angles), axis=0)
+    poses[:, 0, 0] = poses[:, 1, 1] = np.cos(yaw)
+    poses[:, 1, 0] = np.sin(yaw)
+    poses[:, 0, 1] = -np.sin(yaw)
+    poses[:, 0, 3] = centre[0] + ring_radii * np.cos(angles)
+    poses[:, 1, 3] = centre[1] + ring_radii * np.sin(angles)
+    poses[:, 2, 3] = height
+    return poses, ring_radii
+
+
+def _to_body_xy(poses: np.ndarray, xy: np.ndarray, owner: np.ndarray) -> np.ndarray:
+    """Floor-plane coordinates of points ``xy`` in the body frame of ``poses[owner]``."""
+    delta = xy - poses[owner, :2, 3]
+    cos, sin = poses[owner, 0, 0], poses[owner, 1, 0]
+    return np.column_stack([cos * delta[:, 0] + sin * delta[:, 1], -sin * delta[:, 0] + cos * delta[:, 1]])
+
+
+def footprint_corners(poses: np.ndarray, half_length: float, half_width: float) -> np.ndarray:
+    """(C, 4, 2) floor-plane corners of each pose's footprint rectangle."""
+    local = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]], dtype=float) * [half_length, half_width]
+    rotation = poses[:, :2, :2]
+    return np.einsum("cij,kj->cki", rotation, local) + poses[:, None, :2, 3]
+
+
+def footprint_free(obstacles: ObstacleMap, poses: np.ndarray, half_length: float, half_width: float) -> np.ndarray:
+    """(C,) True where no footprint-band point lies inside a pose's footprint rectangle."""
+    near = obstacles.footprint_tree.query_ball_point(poses[:, :2, 3], np.hypot(half_length, half_width))
+    counts = np.fromiter((len(n) for n in near), dtype=int, count=len(poses))
+    if counts.sum() == 0:
+        return np.ones(len(poses), dtype=bool)
+    owner = np.repeat(np.arange(len(poses)), counts)
+    local = _to_body_xy(poses, obstacles.footprint_points[np.concatenate(near).astype(int)], owner)
+    inside = (np.abs(local[:, 0]) <= half_length) & (np.abs(local[:, 1]) <= half_width)
+    return np.bincount(owner[inside], minlength=len(poses)) == 0
+
+
+def line_of_sight(
+    obstacles: ObstacleMap, eyes: np.ndarray, target_tree: cKDTree, goal: np.ndarray, clearance: float
+) -> np.ndarray:
+    """(C,) True where the segment eye -> ``goal`` passes no obstacle point within ``clearance``.
+
+    The segment is sampled densely enough that no point within ``clearance`` of it is missed by more
+    than a third of it; it ends where it first comes within ``clearance`` of the target's own points
+    (the target is seen there), so what lies behind the target's surface does not count.
+    """
+    spacing = clearance / 1.5
+    length = np.linalg.norm(goal - eyes, axis=1)
+    count = max(2, int(np.ceil(length.max() / spacing)) + 1)
+    fractions = np.linspace(0.0, 1.0, count)
+    samples = eyes[:, None, :] + fractions[None, :, None] * (goal - eyes)[:, None, :]
+    flat = samples.reshape(-1, 3)
+    blocked = np.isfinite(obstacles.sight_tree.query(flat, distance_upper_bound=clearance)[0])
+    reached = np.isfinite(target_tree.query(flat, distance_upper_bound=clearance)[0])
+    blocked, reached = blocked.reshape(len(eyes), count), reached.reshape(len(eyes), count)
+    first_seen = np.where(reached.any(axis=1), reached.argmax(axis=1), count)
+    before_target = np.arange(count)[None, :] < first_seen[:, None]
+    return ~np.any(blocked & before_target, axis=1)
+
+
+def plan_body_poses(
+    target_points: np.ndarray,
+    obstacles: ObstacleMap,
+    *,
+    radii=(0.65, 0.8),
+    per_ring: int = 16,
+    bounds: np.ndarray | None = None,
+    weights: JointWeights = JointWeights(),
+    margin: float = 0.05,
+    sight_clearance: float = 0.03,
+    obstacle_horizon: float = 2.0,
+    geometry: SpotGeometry = SPOT,
+    include_invalid: bool = False,
+) -> list[BodyCandidate]:
+    """Body poses facing the target (N, 3 points), valid ones sorted by s_body, best first.
+
+    Candidates lie on ``radii`` rings of ``per_ring`` each around the target centroid. Valid means:
+    the footprint (grown by ``margin``) lies inside ``bounds`` (default: the scan's xy bounds) and
+    holds no footprint-band point, and the shoulder sees the centroid (``sight_clearance``).
+    d_obstacles is capped at ``obstacle_horizon``: farther obstacles do not change where to stand.
+    With ``include_invalid`` the invalid candidates follow the valid ones (for display).
+    Raises NoBodyPoseError, counting the failed checks, when no candidate is valid.
+    """
+    target_points = _points(target_points, "target_points")
+    bounds = obstacles.bounds if bounds is None else np.asarray(bounds, dtype=float)
+    if bounds.shape != (2, 2) or np.any(bounds[0] >= bounds[1]):
+        raise ValueError(f"bounds must be [[xmin, ymin], [xmax, ymax]] with min < max, got {bounds.tolist()}")
+    centroid = target_points.mean(axis=0)
+    poses, ring_radii = ring_poses(centroid[:2], radii, per_ring, obstacles.floor_height + geometry.body_height)
+    half_length, half_width = geometry.body_length / 2 + margin, geometry.body_width / 2 + margin
+
+    corners = footprint_corners(poses, half_length, half_width)
+    in_bounds = np.all((corners >= bounds[0]) & (corners <= bounds[1]), axis=(1, 2))
+    collision_free = footprint_free(obstacles, poses, half_length, half_width)
+    eyes = poses[:, :3, :3] @ np.asarray(geometry.shoulder, dtype=float) + poses[:, :3, 3]
+    sight = line_of_sight(obstacles, eyes, cKDTree(target_points), centroid, sight_clearance)
+
+    d_obstacles = np.minimum(
+        obstacles.footprint_tree.query(poses[:, :2, 3], distance_upper_bound=obstacle_horizon)[0], obstacle_horizon
+    )
+    d_item = np.linalg.norm(poses[:, :3, 3] - centroid, axis=1)
+    scores = d_obstacles - weights.lambda_item * d_item
+    valid = in_bounds & collision_free & sight
+
+    candidates = [
+        BodyCandidate(poses[i], float(scores[i]), float(d_obstacles[i]), float(d_item[i]), float(ring_radii[i]),
+                      bool(in_bounds[i]), bool(collision_free[i]), bool(sight[i]))
+        for i in np.lexsort((-scores, ~valid))
+    ]
+    if not valid.any():
+        failures = {"in_bounds": int((~in_bounds).sum()), "collision_free": int((~collision_free).sum()),
+                    "line_of_sight": int((~sight).sum())}
+        counts = ", ".join(f"{failures[check]} {text}" for check, text in CHECKS.items())
+        raise NoBodyPoseError(
+            f"no valid body pose among {len(poses)} candidates on rings {[round(float(r), 3) for r in radii]} m around the "
+            f"target at {np.round(centroid, 2).tolist()}: {counts}", candidates, failures)
+    return candidates if include_invalid else [c for c in candidates if c.valid]

@@ -1,0 +1,207 @@
+"""A drawer's handle position and pull axis from one RGB-D capture, and refinement from close up.
+
+Reference pipeline: the handle is its box centre back-projected with depth; the pull axis is the
+normal of a RANSAC plane through the depth points inside the drawer box but outside the handle box.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple, Sequence
+
+import numpy as np
+import open3d as o3d
+
+from perception.drawers.detections import Detection2D, DrawerPerceptionError, as_box, check_capture
+from perception.geometry import backproject, transform_points, unit
+from robot.interface import RgbdCapture
+
+
+class AxisEstimationError(DrawerPerceptionError):
+    """The capture does not hold enough valid depth to estimate a handle or a drawer front."""
+
+
+class RefinementRejected(DrawerPerceptionError):
+    """A close-up measurement lies too far from the estimate it should refine."""
+
+
+class DrawerAxis(NamedTuple):
+    """A fitted drawer front: unit ``normal`` pointing out of the cabinet (towards the camera),
+    ``plane`` (a, b, c, d) with a x + b y + c z + d = 0, both in the map frame, and the inlier count."""
+
+    normal: np.ndarray
+    plane: np.ndarray
+    inliers: int
+
+
+def _pixel_rect(box: np.ndarray, width: int, height: int) -> tuple[int, int, int, int]:
+    """Column and row bounds [c0, c1) x [r0, r1) of the pixels whose centres (integer coordinates, as in
+    :func:`perception.geometry.backproject`) lie in ``box``, clipped to the image."""
+    c0, c1 = (int(np.clip(np.ceil(v), 0, width)) for v in (box[0], box[2]))
+    r0, r1 = (int(np.clip(np.ceil(v), 0, height)) for v in (box[1], box[3]))
+    return c0, r0, c1, r1
+
+
+def handle_position(capture: RgbdCapture, handle_box: Sequence[float], *, window: float = 0.3) -> np.ndarray:
+    """Handle centre (3,) in the map frame: the box centre back-projected with the median valid depth
+    of the central ``window`` fraction of the box (at least 5 x 5 pixels), so dropouts do not matter."""
+    check_capture(capture)
+    box = as_box(handle_box, "handle_box")
+    if not 0.0 < window <= 1.0:
+        raise DrawerPerceptionError(f"window must be a fraction in (0, 1], got {window!r}")
+    u, v = 0.5 * (box[0] + box[2]), 0.5 * (box[1] + box[3])
+    half_w = max(2.5, 0.5 * window * (box[2] - box[0]))
+    half_h = max(2.5, 0.5 * window * (box[3] - box[1]))
+    intrinsics = capture.intrinsics
+    c0, r0, c1, r1 = _pixel_rect(np.array([u - half_w, v - half_h, u + half_w, v + half_h]),
+                                 intrinsics.width, intrinsics.height)
+    patch = np.asarray(capture.depth, dtype=float)[r0:r1, c0:c1]
+    valid = patch[np.isfinite(patch) & (patch > 0)]
+    if valid.size == 0:
+        raise AxisEstimationError(
+            f"no valid depth within {half_w:.0f} x {half_h:.0f} px of the handle box centre ({u:.0f}, {v:.0f})"
+        )
+    point = backproject(intrinsics, np.array([[u, v]]), np.array([np.median(valid)]))
+    return transform_points(capture.camera_pose, point)[0]
+
+
+def front_points(capture: RgbdCapture, drawer_box: Sequence[float], handle_box: Sequence[float] | None) -> np.ndarray:
+    """Map-frame points (N, 3) of the valid depth pixels inside ``drawer_box`` but outside ``handle_box``."""
+    check_capture(capture)
+    intrinsics = capture.intrinsics
+    c0, r0, c1, r1 = _pixel_rect(as_box(drawer_box, "drawer_box"), intrinsics.width, intrinsics.height)
+    depth = np.asarray(capture.depth, dtype=float)[r0:r1, c0:c1]
+    keep = np.isfinite(depth) & (depth > 0)
+    if handle_box is not None:
+        h0, s0, h1, s1 = _pixel_rect(as_box(handle_box, "handle_box"), intrinsics.width, intrinsics.height)
+        keep[max(s0 - r0, 0):max(s1 - r0, 0), max(h0 - c0, 0):max(h1 - c0, 0)] = False
+    rows, cols = np.nonzero(keep)
+    pixels = np.column_stack([cols + c0, rows + r0]).astype(float)
+    return transform_points(capture.camera_pose, backproject(intrinsics, pixels, depth[rows, cols]))
+
+
+def drawer_axis(
+    capture: RgbdCapture,
+    drawer_box: Sequence[float],
+    handle_box: Sequence[float] | None,
+    *,
+    distance: float = 0.03,
+    ransac_n: int = 10,
+    iterations: int = 1000,
+    seed: int = 0,
+    max_points: int = 20000,
+    min_points: int = 50,
+) -> DrawerAxis:
+    """Pull axis of a drawer: the normal of the RANSAC plane (open3d ``segment_plane``) through its front
+    points, oriented towards the camera. At most ``max_points`` points (a seeded sample) are fitted."""
+    if distance <= 0 or ransac_n < 3 or iterations < 1 or max_points < ransac_n:
+        raise DrawerPerceptionError(
+            f"need distance > 0, ransac_n >= 3, iterations >= 1, max_points >= ransac_n; got "
+            f"{distance}, {ransac_n}, {iterations}, {max_points}"
+        )
+    points = front_points(capture, drawer_box, handle_box)
+    if len(points) < max(min_points, ransac_n):
+        raise AxisEstimationError(
+            f"only {len(points)} valid depth points inside the drawer box outside the handle box; "
+            f"need at least {max(min_points, ransac_n)} to fit its front plane"
+        )
+    rng = np.random.default_rng(seed)
+    if len(points) > max_points:
+        points = points[rng.choice(len(points), max_points, replace=False)]
+    o3d.utility.random.seed(int(rng.integers(2**31)))
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    model, inliers = cloud.segment_plane(distance, ransac_n, iterations)
+    plane = np.asarray(model, dtype=float)
+    plane /= np.linalg.norm(plane[:3])
+    if float(plane[:3] @ capture.camera_pose[:3, 3] + plane[3]) < 0.0:
+        plane = -plane
+    return DrawerAxis(normal=plane[:3].copy(), plane=plane, inliers=len(inliers))
+
+
+def front_size(capture: RgbdCapture, drawer_box: Sequence[float], plane: np.ndarray) -> tuple[float, float]:
+    """Width and height (metres) of ``drawer_box`` on the map-frame ``plane``: its corner rays cut with the
+    plane, averaging opposite edges."""
+    box = as_box(drawer_box, "drawer_box")
+    k = capture.intrinsics
+    corners = np.array([[box[0], box[1]], [box[2], box[1]], [box[2], box[3]], [box[0], box[3]]])
+    rays = np.column_stack([(corners[:, 0] - k.cx) / k.fx, (corners[:, 1] - k.cy) / k.fy, np.ones(4)])
+    rays = rays @ capture.camera_pose[:3, :3].T
+    origin = capture.camera_pose[:3, 3]
+    along = rays @ plane[:3]
+    if np.any(np.abs(along) < 1e-6 * np.linalg.norm(rays, axis=1)):
+        raise AxisEstimationError("a drawer box corner ray runs parallel to the drawer front plane")
+    hits = origin + rays * (-(origin @ plane[:3] + plane[3]) / along)[:, None]
+    edge = np.linalg.norm(np.roll(hits, -1, axis=0) - hits, axis=1)  # top, right, bottom, left
+    return float(0.5 * (edge[0] + edge[2])), float(0.5 * (edge[1] + edge[3]))
+
+
+def combined_confidence(confidences: Sequence[float]) -> float:
+    """Noisy-or of independent detections: the chance that at least one of them is right."""
+    return float(1.0 - np.prod(1.0 - np.clip(np.asarray(confidences, dtype=float), 0.0, 1.0)))
+
+
+@dataclass(frozen=True, eq=False)
+class DrawerEstimate:
+    """One drawer in the map frame: its handle centre, unit pull axis (out of the cabinet), front width and
+    height in metres, a confidence in [0, 1], and how many views it was seen in."""
+
+    handle_position: np.ndarray
+    axis: np.ndarray
+    width: float
+    height: float
+    confidence: float
+    views: int = 1
+
+    def __post_init__(self) -> None:
+        position = np.array(self.handle_position, dtype=float)
+        axis = np.array(self.axis, dtype=float)
+        if position.shape != (3,) or not np.all(np.isfinite(position)):
+            raise DrawerPerceptionError(f"DrawerEstimate.handle_position must be 3 finite numbers, got {position}")
+        if axis.shape != (3,) or not np.all(np.isfinite(axis)) or np.linalg.norm(axis) < 1e-9:
+            raise DrawerPerceptionError(f"DrawerEstimate.axis must be a non-zero 3-vector, got {axis}")
+        if not (self.width > 0 and self.height > 0):
+            raise DrawerPerceptionError(f"DrawerEstimate width and height must be > 0, got {self.width}, {self.height}")
+        if not 0.0 <= self.confidence <= 1.0 or self.views < 1:
+            raise DrawerPerceptionError(
+                f"DrawerEstimate needs confidence in [0, 1] and views >= 1, got {self.confidence}, {self.views}"
+            )
+        axis = unit(axis)
+        for name, value in (("handle_position", position), ("axis", axis)):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+
+def estimate_drawer(
+    capture: RgbdCapture, handle: Detection2D, drawer: Detection2D, *, seed: int = 0, **axis_options
+) -> DrawerEstimate:
+    """A :class:`DrawerEstimate` from one matched handle and drawer detection in ``capture``
+    (``axis_options`` go to :func:`drawer_axis`); its confidence is the product of both detections'."""
+    fit = drawer_axis(capture, drawer.box, handle.box, seed=seed, **axis_options)
+    width, height = front_size(capture, drawer.box, fit.plane)
+    return DrawerEstimate(
+        handle_position=handle_position(capture, handle.box),
+        axis=fit.normal,
+        width=width,
+        height=height,
+        confidence=handle.confidence * drawer.confidence,
+    )
+
+
+def refine(estimate: DrawerEstimate, new: DrawerEstimate, max_shift: float = 0.1) -> DrawerEstimate:
+    """The close-up measurement ``new`` in place of ``estimate`` (its geometry is trusted more), with
+    views and confidence combined; raises :class:`RefinementRejected` if its handle moved over ``max_shift`` m."""
+    shift = float(np.linalg.norm(new.handle_position - estimate.handle_position))
+    if shift > max_shift:
+        raise RefinementRejected(
+            f"refined handle lies {shift:.3f} m from the estimate (more than max_shift = {max_shift} m): "
+            "it is probably another handle or a bad depth reading"
+        )
+    axis = new.axis if float(new.axis @ estimate.axis) >= 0.0 else -new.axis
+    return DrawerEstimate(
+        handle_position=new.handle_position,
+        axis=axis,
+        width=new.width,
+        height=new.height,
+        confidence=combined_confidence([estimate.confidence, new.confidence]),
+        views=estimate.views + new.views,
+    )

@@ -1,0 +1,45 @@
+"""Fusing per-view drawer estimates into one estimate per physical drawer (DBSCAN on handle positions)."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from sklearn.cluster import DBSCAN
+
+from perception.drawers.axis import DrawerEstimate, combined_confidence
+from perception.drawers.detections import DrawerPerceptionError
+
+
+def merge_estimates(estimates: Sequence[DrawerEstimate]) -> DrawerEstimate:
+    """One estimate from several of the same drawer: confidence-weighted mean position and size, axes
+    flipped to agree with the most confident one before averaging, noisy-or confidence, summed views."""
+    if not estimates:
+        raise DrawerPerceptionError("merge_estimates needs at least one estimate")
+    weights = np.array([max(e.confidence, 1e-6) for e in estimates])
+    reference = estimates[int(np.argmax(weights))].axis
+    axes = np.array([e.axis if float(e.axis @ reference) >= 0.0 else -e.axis for e in estimates])
+    mean_axis = weights @ axes
+    if np.linalg.norm(mean_axis) < 1e-9:
+        raise DrawerPerceptionError("the estimates' axes cancel out; they cannot describe one drawer")
+    return DrawerEstimate(
+        handle_position=weights @ np.array([e.handle_position for e in estimates]) / weights.sum(),
+        axis=mean_axis,
+        width=float(weights @ [e.width for e in estimates] / weights.sum()),
+        height=float(weights @ [e.height for e in estimates] / weights.sum()),
+        confidence=combined_confidence([e.confidence for e in estimates]),
+        views=sum(e.views for e in estimates),
+    )
+
+
+def fuse_detections(estimates: Sequence[DrawerEstimate], eps: float = 0.1) -> list[DrawerEstimate]:
+    """Cluster estimates from many views by handle position (DBSCAN, ``eps`` metres, single points kept)
+    and merge each cluster; the result is sorted by confidence, most confident first."""
+    if not eps > 0:
+        raise DrawerPerceptionError(f"eps must be > 0 metres, got {eps!r}")
+    if not estimates:
+        return []
+    positions = np.array([e.handle_position for e in estimates])
+    labels = DBSCAN(eps=eps, min_samples=1).fit_predict(positions)
+    fused = [merge_estimates([e for e, label in zip(estimates, labels) if label == k]) for k in np.unique(labels)]
+    return sorted(fused, key=lambda e: (-e.confidence, -e.views))

@@ -1,0 +1,297 @@
+"""Grasp candidates in graspnet's 17-number layout, the reference filters, and the estimator seam.
+
+One row per grasp: score, width, height, depth, rotation (9, row-major), translation (3), object
+id. The rotation's columns are the approach (x), closing (y) and finger-height (z) axes, so a
+grasp pose is a hand pose at the tool centre point (see ``robot.interface``). The translation is
+the point midway between the two finger contacts; the fingertips reach ``depth`` beyond it along
+the approach direction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, Sequence, runtime_checkable
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+GRASP_COLUMNS = 17
+SCORE, WIDTH, HEIGHT, DEPTH = 0, 1, 2, 3
+ROTATION = slice(4, 13)
+TRANSLATION = slice(13, 16)
+OBJECT_ID = 16
+
+DEFAULT_HEIGHT = 0.02
+"""graspnet's default finger height (m), for grasps whose source does not say."""
+DEFAULT_DEPTH = 0.02
+"""graspnet's default grasp depth (m), for grasps whose source does not say."""
+
+_ROTATION_TOLERANCE = 1e-3
+
+
+class GraspLayoutError(ValueError):
+    """An array does not hold grasps in graspnet's 17-number layout."""
+
+
+class PointsError(ValueError):
+    """A point cloud handed to grasp estimation is malformed."""
+
+
+def check_points(name: str, points, *, min_count: int = 0) -> np.ndarray:
+    """``points`` as a finite (N, 3) float array with at least ``min_count`` rows, else PointsError."""
+    array = np.asarray(points, dtype=float)
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise PointsError(f"{name}: expected an (N, 3) array of points, got shape {array.shape}")
+    if len(array) < min_count:
+        raise PointsError(f"{name}: expected at least {min_count} points, got {len(array)}")
+    if not np.all(np.isfinite(array)):
+        raise PointsError(f"{name}: contains NaN or infinite coordinates")
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class Grasps:
+    """An immutable group of K grasps, a read-only (K, 17) float array in graspnet's layout."""
+
+    array: np.ndarray
+
+    def __post_init__(self) -> None:
+        array = np.array(self.array, dtype=float)  # a private copy
+        if array.ndim != 2 or array.shape[1] != GRASP_COLUMNS:
+            raise GraspLayoutError(
+                f"grasps: expected a (K, {GRASP_COLUMNS}) array, got shape {np.shape(self.array)}"
+            )
+        if not np.all(np.isfinite(array)):
+            rows = np.flatnonzero(~np.all(np.isfinite(array), axis=1))
+            raise GraspLayoutError(f"grasps: rows {rows[:10].tolist()} contain NaN or infinity")
+        if np.any(array[:, WIDTH] < 0):
+            raise GraspLayoutError("grasps: widths must not be negative")
+        rotations = array[:, ROTATION].reshape(-1, 3, 3)
+        gram = np.einsum("kji,kjl->kil", rotations, rotations)
+        bad = np.any(np.abs(gram - np.eye(3)) > _ROTATION_TOLERANCE, axis=(1, 2))
+        bad |= np.abs(np.linalg.det(rotations) - 1.0) > _ROTATION_TOLERANCE
+        if np.any(bad):
+            raise GraspLayoutError(
+                f"grasps: rows {np.flatnonzero(bad)[:10].tolist()} do not hold a rotation matrix"
+            )
+        array.flags.writeable = False
+        object.__setattr__(self, "array", array)
+
+    @classmethod
+    def empty(cls) -> Grasps:
+        """No grasps."""
+        return cls(np.zeros((0, GRASP_COLUMNS)))
+
+    @classmethod
+    def from_poses(
+        cls,
+        poses: np.ndarray,
+        scores,
+        widths,
+        *,
+        heights=DEFAULT_HEIGHT,
+        depths=DEFAULT_DEPTH,
+        object_ids=-1,
+    ) -> Grasps:
+        """Grasps from (K, 4, 4) hand poses at the tool centre point and per-grasp numbers."""
+        poses = np.asarray(poses, dtype=float)
+        if poses.ndim != 3 or poses.shape[1:] != (4, 4):
+            raise GraspLayoutError(f"poses: expected a (K, 4, 4) array, got shape {poses.shape}")
+        count = len(poses)
+        array = np.zeros((count, GRASP_COLUMNS))
+        for column, name, values in (
+            (SCORE, "scores", scores),
+            (WIDTH, "widths", widths),
+            (HEIGHT, "heights", heights),
+            (DEPTH, "depths", depths),
+            (OBJECT_ID, "object_ids", object_ids),
+        ):
+            values = np.asarray(values, dtype=float)
+            if values.ndim > 1 or (values.ndim == 1 and len(values) != count):
+                raise GraspLayoutError(f"{name}: expected a number or {count} numbers, got shape {values.shape}")
+            array[:, column] = values
+        array[:, ROTATION] = poses[:, :3, :3].reshape(count, 9)
+        array[:, TRANSLATION] = poses[:, :3, 3]
+        return cls(array)
+
+    @staticmethod
+    def concatenate(groups: Sequence[Grasps]) -> Grasps:
+        """All grasps of ``groups``, in order."""
+        if not groups:
+            return Grasps.empty()
+        return Grasps(np.concatenate([group.array for group in groups], axis=0))
+
+    def __len__(self) -> int:
+        return len(self.array)
+
+    @property
+    def scores(self) -> np.ndarray:
+        return self.array[:, SCORE]
+
+    @property
+    def widths(self) -> np.ndarray:
+        """Gripper openings (m) to approach with."""
+        return self.array[:, WIDTH]
+
+    @property
+    def heights(self) -> np.ndarray:
+        return self.array[:, HEIGHT]
+
+    @property
+    def depths(self) -> np.ndarray:
+        """How far the fingertips reach beyond the translation along the approach (m)."""
+        return self.array[:, DEPTH]
+
+    @property
+    def object_ids(self) -> np.ndarray:
+        return self.array[:, OBJECT_ID]
+
+    @property
+    def rotations(self) -> np.ndarray:
+        """(K, 3, 3); columns are approach, closing and finger-height axes."""
+        return self.array[:, ROTATION].reshape(-1, 3, 3)
+
+    @property
+    def translations(self) -> np.ndarray:
+        return self.array[:, TRANSLATION]
+
+    @property
+    def poses(self) -> np.ndarray:
+        """(K, 4, 4) hand poses at the tool centre point."""
+        poses = np.repeat(np.eye(4)[None], len(self), axis=0)
+        poses[:, :3, :3] = self.rotations
+        poses[:, :3, 3] = self.translations
+        return poses
+
+    @property
+    def approaches(self) -> np.ndarray:
+        """(K, 3) unit approach directions (the hand's x axis)."""
+        return self.rotations[:, :, 0]
+
+    @property
+    def closing_axes(self) -> np.ndarray:
+        """(K, 3) unit directions the fingers close along (the hand's y axis)."""
+        return self.rotations[:, :, 1]
+
+    def take(self, indices) -> Grasps:
+        """The grasps at ``indices`` (integer indices or a boolean mask), in that order."""
+        return Grasps(self.array[np.asarray(indices)])
+
+    def sorted(self) -> Grasps:
+        """The same grasps, best score first (ties keep their order)."""
+        return self.take(np.argsort(-self.scores, kind="stable"))
+
+    def top(self, n: int) -> Grasps:
+        """The ``n`` best-scored grasps, best first."""
+        if n < 0:
+            raise ValueError(f"n: expected a count >= 0, got {n}")
+        return self.sorted().take(np.arange(min(n, len(self))))
+
+
+@runtime_checkable
+class GraspEstimator(Protocol):
+    """Something that proposes grasps for an object seen within a scene."""
+
+    def estimate(
+        self, object_points: np.ndarray, scene_points: np.ndarray, *, object_colors: np.ndarray | None = None
+    ) -> Grasps:
+        """Grasps on ``object_points`` (N, 3) that avoid ``scene_points`` (M, 3), best first."""
+
+
+def scene_around_object(
+    scene_points: np.ndarray, object_points: np.ndarray, *, margin: float, tolerance: float = 1e-4
+) -> np.ndarray:
+    """Scene points within ``margin`` of the object's box, minus those on the object itself.
+
+    The scene may be the whole scan: points within ``tolerance`` of an object point are the
+    object's own points and are dropped, so callers can hand over either form.
+    """
+    scene = check_points("scene_points", scene_points)
+    objects = check_points("object_points", object_points, min_count=1)
+    low, high = objects.min(axis=0) - margin, objects.max(axis=0) + margin
+    scene = scene[np.all((scene >= low) & (scene <= high), axis=1)]
+    if len(scene) == 0:
+        return scene
+    distance, _ = cKDTree(objects).query(scene, distance_upper_bound=tolerance)
+    return scene[~np.isfinite(distance)]
+
+
+def filter_grasps(
+    grasps: Grasps,
+    object_points: np.ndarray,
+    *,
+    box_margin: float = 0.0,
+    max_point_distance: float = 0.02,
+    top_n: int | None = None,
+    nms_distance: float = 0.01,
+    nms_angle: float = np.radians(15.0),
+) -> Grasps:
+    """The reference's filters: positive score, centre in the object's box (grown by
+    ``box_margin``) and within ``max_point_distance`` of an object point; then near-duplicates
+    removed (closer than ``nms_distance`` and ``nms_angle``, best kept) and the ``top_n`` best.
+    """
+    points = check_points("object_points", object_points, min_count=1)
+    if len(grasps) == 0:
+        return grasps
+    translations = grasps.translations
+    keep = grasps.scores > 0
+    low, high = points.min(axis=0) - box_margin, points.max(axis=0) + box_margin
+    keep &= np.all((translations >= low) & (translations <= high), axis=1)
+    distance, _ = cKDTree(points).query(translations, distance_upper_bound=max_point_distance)
+    keep &= distance < max_point_distance
+    survivors = grasps.take(keep).sorted()
+    survivors = survivors.take(_non_maximum_suppression(survivors, nms_distance, nms_angle))
+    return survivors if top_n is None else survivors.top(top_n)
+
+
+def _non_maximum_suppression(grasps: Grasps, distance: float, angle: float) -> np.ndarray:
+    """Indices of grasps (sorted best first) not within ``distance`` and ``angle`` of a better one.
+
+    A grasp turned half a turn about its approach axis (fingers swapped) is the same grasp.
+    """
+    count = len(grasps)
+    if count == 0 or distance <= 0:
+        return np.arange(count)
+    translations, rotations = grasps.translations, grasps.rotations
+    cos_limit = np.cos(angle)
+    suppressed = np.zeros(count, dtype=bool)
+    kept = []
+    for index in range(count):
+        if suppressed[index]:
+            continue
+        kept.append(index)
+        rest = np.arange(index + 1, count)
+        near = np.linalg.norm(translations[rest] - translations[index], axis=1) < distance
+        rest = rest[near & ~suppressed[rest]]
+        if len(rest) == 0:
+            continue
+        # per-axis dot products between this grasp's frame and each other's
+        dots = np.einsum("ia,kia->ka", rotations[index], rotations[rest])
+        trace = dots.sum(axis=1)
+        swapped = dots[:, 0] - dots[:, 1] - dots[:, 2]
+        cos_angle = (np.maximum(trace, swapped) - 1.0) / 2.0
+        suppressed[rest[cos_angle > cos_limit]] = True
+    return np.asarray(kept, dtype=int)
+
+
+def sphere_rotations(count: int) -> np.ndarray:
+    """(count, 3, 3) rotations of the object, one per viewpoint on a Fibonacci sphere.
+
+    Rotation ``R`` turns the object so that its view direction ``R[2]`` (a unit vector from the
+    viewpoint towards the object, in the object's frame) becomes +z, the direction a depth camera
+    (and so a grasp detector) looks along: detecting on ``points @ R.T`` sees the object from there.
+    """
+    if count < 1:
+        raise ValueError(f"count: expected at least one viewpoint, got {count}")
+    k = np.arange(count) + 0.5
+    z = 1.0 - 2.0 * k / count
+    azimuth = np.pi * (3.0 - np.sqrt(5.0)) * k
+    ring = np.sqrt(1.0 - z**2)
+    views = np.column_stack([ring * np.cos(azimuth), ring * np.sin(azimuth), z])
+    rotations = np.empty((count, 3, 3))
+    for index, view in enumerate(views):
+        helper = np.array([0.0, 0.0, 1.0]) if abs(view[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        right = np.cross(helper, view)
+        right /= np.linalg.norm(right)
+        rotations[index] = np.stack([right, np.cross(view, right), view])
+    return rotations

@@ -1,0 +1,136 @@
+"""The paper's joint optimisation of where to stand and which grasp to take.
+
+s = s_grasp + lambda_body * s_body + lambda_align * tanh(T * unit(robot->target) . unit(approach)),
+over every (body pose, grasp) pair, with pairs the arm cannot execute set to -inf. ``best_pairs``
+ranks the pairs so a mission can fall back to the next one after a failure.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable, NamedTuple
+
+import numpy as np
+
+from perception.geometry import unit
+from robot.interface import SPOT
+
+
+@dataclass(frozen=True)
+class JointWeights:
+    """Weights of the joint score; the defaults are the paper's values."""
+
+    lambda_body: float = 0.01
+    lambda_align: float = 0.02
+    lambda_item: float = 0.5  # inside s_body = d_obstacles - lambda_item * d_item
+    temperature: float = 1.0
+
+
+class ScoredPair(NamedTuple):
+    """One (body pose index, grasp index) pair and its joint score."""
+
+    body: int
+    grasp: int
+    score: float
+
+
+def _array(value, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
+    """``value`` as a finite float array of ``shape`` (None = any length), or a ValueError naming it."""
+    array = np.asarray(value, dtype=float)
+    if array.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, array.shape)):
+        wanted = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+        raise ValueError(f"{name} must have shape {wanted}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be finite")
+    return array
+
+
+def approach_alignment(body_poses: np.ndarray, target: np.ndarray, grasp_approach: np.ndarray) -> np.ndarray:
+    """(B, K) cosine between each body's robot->target direction (in the floor plane) and each approach.
+
+    The body is gravity aligned at a fixed height, so only its placement in the floor plane matters;
+    a top-down approach is therefore neutral (0) from every side.
+    """
+    robot_to_target = np.asarray(target, dtype=float)[None, :] - body_poses[:, :3, 3]
+    robot_to_target[:, 2] = 0.0
+    return unit(robot_to_target) @ unit(grasp_approach).T
+
+
+def joint_scores(
+    grasp_scores: np.ndarray,
+    grasp_approach: np.ndarray,
+    grasp_positions: np.ndarray,
+    body_poses: np.ndarray,
+    body_scores: np.ndarray,
+    target: np.ndarray,
+    weights: JointWeights = JointWeights(),
+    *,
+    reach: float = SPOT.arm_reach,
+    shoulder: tuple[float, float, float] = SPOT.shoulder,
+    behind_tolerance: float = 0.1,
+) -> np.ndarray:
+    """(B, K) joint scores of every body pose with every grasp; infeasible pairs are -inf.
+
+    A pair is infeasible when the grasp position is farther than ``reach`` from that body's shoulder
+    (``shoulder`` in the body frame), or when the grasp approaches from behind the robot:
+    cos(robot->target, approach) < -``behind_tolerance``.
+    """
+    grasp_scores = _array(grasp_scores, "grasp_scores", (None,))
+    count = len(grasp_scores)
+    grasp_approach = _array(grasp_approach, "grasp_approach", (count, 3))
+    grasp_positions = _array(grasp_positions, "grasp_positions", (count, 3))
+    body_poses = _array(body_poses, "body_poses", (None, 4, 4))
+    body_scores = _array(body_scores, "body_scores", (len(body_poses),))
+    target = _array(target, "target", (3,))
+    if np.any(np.linalg.norm(grasp_approach, axis=1) == 0):
+        raise ValueError("grasp_approach must hold non-zero direction vectors")
+    if reach <= 0:
+        raise ValueError(f"reach must be positive, got {reach}")
+
+    alignment = approach_alignment(body_poses, target, grasp_approach)
+    scores = (
+        grasp_scores[None, :]
+        + weights.lambda_body * body_scores[:, None]
+        + weights.lambda_align * np.tanh(weights.temperature * alignment)
+    )
+    shoulders = body_poses[:, :3, :3] @ np.asarray(shoulder, dtype=float) + body_poses[:, :3, 3]
+    distance = np.linalg.norm(shoulders[:, None, :] - grasp_positions[None, :, :], axis=2)
+    feasible = (distance <= reach) & (alignment >= -behind_tolerance)
+    return np.where(feasible, scores, -np.inf)
+
+
+def _excluded_mask(exclude, shape: tuple[int, int]) -> np.ndarray:
+    """A (B, K) boolean mask from a mask or an iterable of (body, grasp) index pairs."""
+    if exclude is None:
+        return np.zeros(shape, dtype=bool)
+    if isinstance(exclude, np.ndarray) and exclude.dtype == bool:
+        if exclude.shape != shape:
+            raise ValueError(f"exclude mask must have the scores' shape {shape}, got {exclude.shape}")
+        return exclude
+    mask = np.zeros(shape, dtype=bool)
+    for pair in exclude:
+        body, grasp = (int(i) for i in pair)
+        if not (0 <= body < shape[0] and 0 <= grasp < shape[1]):
+            raise ValueError(f"exclude pair {tuple(pair)} is outside the scores' shape {shape}")
+        mask[body, grasp] = True
+    return mask
+
+
+def best_pairs(
+    scores: np.ndarray,
+    exclude: np.ndarray | Iterable[tuple[int, int]] | None = None,
+    limit: int | None = None,
+) -> list[ScoredPair]:
+    """Feasible (finite) pairs ranked best first, without those in ``exclude``, at most ``limit``.
+
+    ``exclude`` is a (B, K) boolean mask (True = skip; mask a row to drop a body pose) or an
+    iterable of (body, grasp) pairs that already failed.
+    """
+    scores = np.asarray(scores, dtype=float)
+    if scores.ndim != 2:
+        raise ValueError(f"scores must have shape (B, K), got {scores.shape}")
+    usable = np.isfinite(scores) & ~_excluded_mask(exclude, scores.shape)
+    flat = np.flatnonzero(usable)
+    order = flat[np.argsort(-scores.ravel()[flat], kind="stable")][:limit]
+    bodies, grasps = np.unravel_index(order, scores.shape)
+    return [ScoredPair(int(b), int(k), float(scores[b, k])) for b, k in zip(bodies, grasps)]
