@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from py_trees.common import Status
+import py_trees
+from py_trees.common import Access, Status
 
 from behaviours import keys
 from behaviours.skill import Skill, SkillFailure
@@ -29,7 +30,7 @@ class ChooseNextPair(Skill):
         yield from ()
 
 
-class GiveUpChoice(Skill):
+class GiveUpChoice(py_trees.behaviour.Behaviour):
     """Marks the current choice as failed (its body pose, or just the pair) and fails, so the
     enclosing retry takes the next one. Put it after the leaf it recovers in a Selector."""
 
@@ -37,11 +38,15 @@ class GiveUpChoice(Skill):
                  choice_key: str = keys.CHOICE):
         if scope not in ("body", "pair"):
             raise ValueError(f"scope must be 'body' or 'pair', got {scope!r}")
-        super().__init__(name, reads={"plan": plan_key, "choice": choice_key})
-        self.scope = scope
+        super().__init__(name=name)
+        self.scope, self.plan_key, self.choice_key = scope, plan_key, choice_key
+        self.board = self.attach_blackboard_client(name=name)
+        self.board.register_key(key=plan_key, access=Access.READ)
+        self.board.register_key(key=choice_key, access=Access.READ)
 
     def update(self) -> Status:
-        plan, choice = self.read("plan"), self.read("choice")
+        plan = self.board.get(self.plan_key) if self.board.exists(self.plan_key) else None
+        choice = self.board.get(self.choice_key) if self.board.exists(self.choice_key) else None
         if plan is not None and choice is not None:
             if self.scope == "body":
                 plan.failed_bodies.add(choice.body_index)

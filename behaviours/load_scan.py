@@ -12,7 +12,7 @@ from perception.scan import Scan, load_scan
 
 def _load(folder: Path) -> tuple[Scan, ObstacleMap]:
     scan = load_scan(folder)
-    return scan, ObstacleMap.from_scan(scan)
+    return scan, ObstacleMap.from_scan(scan.points)
 
 
 class LoadScan(Skill):

@@ -7,13 +7,15 @@ import numpy as np
 from behaviours import keys
 from behaviours.fetch_plan import FetchPlan
 from behaviours.skill import Compute, Skill
-from perception.body_planning import plan_body_poses
+from perception.body_planning import ObstacleMap, plan_body_poses
 from perception.joint_optimisation import JointWeights, joint_scores
 
 
-def _plan(target, grasps, obstacles, weights: JointWeights, radii, per_ring):
+def _plan(target, grasps, scan, weights: JointWeights, radii, per_ring):
+    """Body candidates (obstacles = the scan without the object) and the joint-score plan."""
+    obstacles = ObstacleMap.from_scan(scan.points, exclude=target.point_indices)
     candidates = plan_body_poses(target.points, obstacles, radii=radii, per_ring=per_ring,
-                                 lambda_item=weights.lambda_item)
+                                 weights=weights)
     body_poses = np.stack([c.pose for c in candidates])
     scores = joint_scores(grasps.scores, grasps.approaches, grasps.translations, body_poses,
                           np.array([c.score for c in candidates]), target.centroid, weights)
@@ -25,18 +27,17 @@ class PlanBodyPose(Skill):
     scored by obstacle and target distance, then ranked jointly with the grasps (paper eq. 1)."""
 
     def __init__(self, name: str = "plan body pose", *, weights: JointWeights = JointWeights(),
-                 radii: tuple[float, ...] = (0.65, 0.8), per_ring: int = 16,
+                 radii: tuple[float, ...] = (0.7, 0.85, 1.0), per_ring: int = 16,
                  target_key: str = keys.TARGET, grasps_key: str = keys.GRASPS,
-                 obstacles_key: str = keys.OBSTACLES, candidates_key: str = keys.BODY_CANDIDATES,
+                 scan_key: str = keys.SCAN, candidates_key: str = keys.BODY_CANDIDATES,
                  plan_key: str = keys.PLAN):
-        super().__init__(name, reads={"target": target_key, "grasps": grasps_key,
-                                      "obstacles": obstacles_key},
+        super().__init__(name, reads={"target": target_key, "grasps": grasps_key, "scan": scan_key},
                          writes={"candidates": candidates_key, "plan": plan_key})
         self.weights, self.radii, self.per_ring = weights, radii, per_ring
 
     def steps(self):
         target, grasps = self.require("target"), self.require("grasps")
-        candidates, plan = yield Compute(_plan, (target, grasps, self.require("obstacles"),
+        candidates, plan = yield Compute(_plan, (target, grasps, self.require("scan"),
                                                  self.weights, self.radii, self.per_ring))
         self.write("candidates", candidates)
         self.write("plan", plan)

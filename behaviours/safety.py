@@ -37,3 +37,8 @@ class SafetyGuard(py_trees.behaviour.Behaviour):
             return Status.FAILURE
         self.feedback_message = "robot ok"
         return Status.SUCCESS
+
+
+def guarded(name: str, mission: py_trees.behaviour.Behaviour) -> py_trees.behaviour.Behaviour:
+    """``mission`` under a :class:`SafetyGuard` that is ticked before it on every tick."""
+    return py_trees.composites.Sequence(name, memory=False, children=[SafetyGuard(), mission])

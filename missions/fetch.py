@@ -33,7 +33,7 @@ from behaviours.manipulation import Carry, GraspObject, Release
 from behaviours.mission_start import RememberStart
 from behaviours.navigate import Navigate
 from behaviours.plan_body_pose import PlanBodyPose
-from behaviours.safety import SafetyGuard
+from behaviours.safety import guarded
 from behaviours.timing import RobotTimeout
 
 
@@ -47,11 +47,6 @@ class FetchConfig:
     query_threshold: float = 0.5
     walk_timeout: float = 90.0  # seconds of robot time
     grasp_timeout: float = 40.0
-
-
-def guarded(name: str, mission: py_trees.behaviour.Behaviour) -> py_trees.behaviour.Behaviour:
-    """The mission under the safety guard, which is ticked before it on every tick."""
-    return Sequence(name, memory=False, children=[SafetyGuard(), mission])
 
 
 def build_fetch_tree(config: FetchConfig = FetchConfig()) -> py_trees.behaviour.Behaviour:

@@ -176,8 +176,8 @@ def line_of_sight(
 ) -> np.ndarray:
     """(C,) True where the segment eye -> ``goal`` passes no obstacle point within ``clearance``.
 
-    The segment is sampled densely enough that no point within ``clearance`` of it is missed by more
-    than a third of it; it ends where it first comes within ``clearance`` of the target's own points
+    Samples lie 2/3 ``clearance`` apart, so every point within 0.94 ``clearance`` of the segment is
+    caught. The segment ends where it first comes within ``clearance`` of the target's own points
     (the target is seen there), so what lies behind the target's surface does not count.
     """
     spacing = clearance / 1.5
@@ -207,12 +207,14 @@ def plan_body_poses(
     obstacle_horizon: float = 2.0,
     geometry: SpotGeometry = SPOT,
     include_invalid: bool = False,
+    eye_lift: float = 0.35,
 ) -> list[BodyCandidate]:
     """Body poses facing the target (N, 3 points), valid ones sorted by s_body, best first.
 
     Candidates lie on ``radii`` rings of ``per_ring`` each around the target centroid. Valid means:
     the footprint (grown by ``margin``) lies inside ``bounds`` (default: the scan's xy bounds) and
-    holds no footprint-band point, and the shoulder sees the centroid (``sight_clearance``).
+    holds no footprint-band point, and the hand camera, raised ``eye_lift`` above the shoulder
+    as when Spot looks at a target, sees the centroid (``sight_clearance``).
     d_obstacles is capped at ``obstacle_horizon``: farther obstacles do not change where to stand.
     With ``include_invalid`` the invalid candidates follow the valid ones (for display).
     Raises NoBodyPoseError, counting the failed checks, when no candidate is valid.
@@ -228,7 +230,8 @@ def plan_body_poses(
     corners = footprint_corners(poses, half_length, half_width)
     in_bounds = np.all((corners >= bounds[0]) & (corners <= bounds[1]), axis=(1, 2))
     collision_free = footprint_free(obstacles, poses, half_length, half_width)
-    eyes = poses[:, :3, :3] @ np.asarray(geometry.shoulder, dtype=float) + poses[:, :3, 3]
+    eye = np.asarray(geometry.shoulder, dtype=float) + np.array([0.0, 0.0, eye_lift])
+    eyes = poses[:, :3, :3] @ eye + poses[:, :3, 3]
     sight = line_of_sight(obstacles, eyes, cKDTree(target_points), centroid, sight_clearance)
 
     d_obstacles = np.minimum(
@@ -239,7 +242,7 @@ def plan_body_poses(
     valid = in_bounds & collision_free & sight
 
     candidates = [
-        BodyCandidate(poses[i], float(scores[i]), float(d_obstacles[i]), float(d_item[i]), float(ring_radii[i]),
+        BodyCandidate(poses[i].copy(), float(scores[i]), float(d_obstacles[i]), float(d_item[i]), float(ring_radii[i]),
                       bool(in_bounds[i]), bool(collision_free[i]), bool(sight[i]))
         for i in np.lexsort((-scores, ~valid))
     ]
@@ -247,7 +250,8 @@ def plan_body_poses(
         failures = {"in_bounds": int((~in_bounds).sum()), "collision_free": int((~collision_free).sum()),
                     "line_of_sight": int((~sight).sum())}
         counts = ", ".join(f"{failures[check]} {text}" for check, text in CHECKS.items())
+        rings = [round(float(r), 3) for r in np.unique(ring_radii)]
         raise NoBodyPoseError(
-            f"no valid body pose among {len(poses)} candidates on rings {[round(float(r), 3) for r in radii]} m around the "
-            f"target at {np.round(centroid, 2).tolist()}: {counts}", candidates, failures)
+            f"no valid body pose among {len(poses)} candidates on rings {rings} m around the target at "
+            f"{np.round(centroid, 2).tolist()}: {counts}", candidates, failures)
     return candidates if include_invalid else [c for c in candidates if c.valid]

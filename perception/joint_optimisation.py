@@ -38,7 +38,7 @@ def _array(value, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
     """``value`` as a finite float array of ``shape`` (None = any length), or a ValueError naming it."""
     array = np.asarray(value, dtype=float)
     if array.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, array.shape)):
-        wanted = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+        wanted = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
         raise ValueError(f"{name} must have shape {wanted}, got {array.shape}")
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{name} must be finite")

@@ -55,16 +55,21 @@ class Scan:
         source = str(self.folder)
         points = _finite(np.asarray(self.points, dtype=np.float64), f"{source}: points")
         if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
-            raise ScanError(f"{source}: points must be a non-empty (N, 3) array, got {points.shape}")
+            raise ScanError(
+                f"{source}: points must be a non-empty (N, 3) array, got {points.shape}"
+            )
         colors = _finite(np.asarray(self.colors, dtype=np.float64), f"{source}: colours")
         if colors.shape != points.shape:
-            raise ScanError(f"{source}: colours must be {points.shape} like the points, got {colors.shape}")
+            raise ScanError(
+                f"{source}: colours must be {points.shape} like the points, got {colors.shape}"
+            )
         if colors.min() < 0.0 or colors.max() > 1.0:
             raise ScanError(f"{source}: colours must lie in 0..1")
         masks = check_masks(self.masks, len(points), f"{source}: masks")
         features = check_features(self.features, masks.shape[1], f"{source}: features")
         meta = _check_meta(self.meta, len(points), masks.shape[1], source)
-        for name, array in (("points", points), ("colors", colors), ("masks", masks), ("features", features)):
+        arrays = {"points": points, "colors": colors, "masks": masks, "features": features}
+        for name, array in arrays.items():
             array.flags.writeable = False
             object.__setattr__(self, name, array)
         object.__setattr__(self, "folder", Path(self.folder))
@@ -97,7 +102,9 @@ class Scan:
     def mask_indices(self, index: int) -> np.ndarray:
         """Indices (ascending) of the points in mask ``index``."""
         if not 0 <= index < self.num_masks:
-            raise ValueError(f"mask index {index} is out of range: the scan has {self.num_masks} masks")
+            raise ValueError(
+                f"mask index {index} is out of range: the scan has {self.num_masks} masks"
+            )
         return np.flatnonzero(self.masks[:, index])
 
     def mask_points(self, index: int) -> np.ndarray:
@@ -111,10 +118,12 @@ def load_scan(folder: str | Path) -> Scan:
     if not folder.is_dir():
         raise ScanError(f"scan folder {folder} does not exist or is not a folder")
     points, colors = read_ply(folder / "scene.ply")
-    meta = _read_meta(folder / "scan.json")
+    meta = read_meta(folder / "scan.json")
     masks = _read_masks(folder / OPENMASK_DIR)
     features = _read_npy(folder / OPENMASK_DIR / FEATURES_FILE)
-    return Scan(folder=folder, points=points, colors=colors, masks=masks, features=features, meta=meta)
+    return Scan(
+        folder=folder, points=points, colors=colors, masks=masks, features=features, meta=meta
+    )
 
 
 def check_masks(masks: Any, num_points: int, source: str) -> np.ndarray:
@@ -125,8 +134,9 @@ def check_masks(masks: Any, num_points: int, source: str) -> np.ndarray:
     if masks.shape[0] != num_points:
         if masks.shape[1] == num_points:
             raise ScanError(
-                f"{source}: shape {masks.shape} looks transposed: expected (num_points={num_points}, "
-                f"num_masks) with one column per mask, as OpenMask3D writes it"
+                f"{source}: shape {masks.shape} looks transposed: expected "
+                f"(num_points={num_points}, num_masks) with one column per mask, as OpenMask3D "
+                f"writes it"
             )
         raise ScanError(f"{source}: has {masks.shape[0]} rows but the scan has {num_points} points")
     if masks.dtype == np.bool_:
@@ -147,7 +157,7 @@ def check_features(features: Any, num_masks: int, source: str) -> np.ndarray:
         raise ScanError(f"{source}: expected a 2-D (masks, dim) array, got shape {features.shape}")
     if features.shape[0] != num_masks:
         raise ScanError(f"{source}: has {features.shape[0]} rows but there are {num_masks} masks")
-    if not (np.issubdtype(features.dtype, np.floating) or np.issubdtype(features.dtype, np.integer)):
+    if not np.issubdtype(features.dtype, np.number) or np.iscomplexobj(features):
         raise ScanError(f"{source}: expected numbers, got dtype {features.dtype}")
     return _finite(np.ascontiguousarray(features, dtype=np.float32), source)
 
@@ -191,10 +201,13 @@ def read_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         raise ScanError(f"{path} holds 0 points")
     for element in (*before, vertex):
         if any(code == "" for _, code in element.properties):
-            raise ScanError(f"{path}: list properties in element '{element.name}' are not supported")
+            raise ScanError(
+                f"{path}: list properties in element '{element.name}' are not supported"
+            )
     dtype = _element_dtype(vertex, fmt)
     if fmt == "ascii":
-        vertices = _ascii_rows(data[body_start:], sum(e.count for e in before), vertex.count, dtype, path)
+        skip = sum(element.count for element in before)
+        vertices = _ascii_rows(data[body_start:], skip, vertex.count, dtype, path)
     else:
         offset = body_start + sum(e.count * _element_dtype(e, fmt).itemsize for e in before)
         if len(data) < offset + vertex.count * dtype.itemsize:
@@ -235,7 +248,9 @@ def _ascii_rows(body: bytes, skip: int, count: int, dtype: np.dtype, path: Path)
     values = np.array(b" ".join(lines).split(), dtype=np.float64) if lines else np.zeros(0)
     width = len(dtype.names)
     if len(lines) < count or values.size != count * width:
-        raise ScanError(f"{path} is truncated or malformed: expected {count} vertex rows of {width} values")
+        raise ScanError(
+            f"{path} is truncated or malformed: expected {count} vertex rows of {width} values"
+        )
     rows = values.reshape(count, width)
     vertices = np.empty(count, dtype=dtype)
     for column, name in enumerate(dtype.names):
@@ -253,7 +268,8 @@ def _vertex_positions(vertices: np.ndarray, path: Path) -> np.ndarray:
 
 def _vertex_colors(vertices: np.ndarray, path: Path) -> np.ndarray:
     names = vertices.dtype.names
-    channels = next((c for c in (("red", "green", "blue"), ("r", "g", "b")) if set(c) <= set(names)), None)
+    options = (("red", "green", "blue"), ("r", "g", "b"))
+    channels = next((option for option in options if set(option) <= set(names)), None)
     if channels is None:
         raise ScanError(f"{path}: vertices have no red/green/blue colour properties")
     kind = vertices.dtype[channels[0]]
@@ -265,8 +281,9 @@ def _vertex_colors(vertices: np.ndarray, path: Path) -> np.ndarray:
     return colors
 
 
-def _read_meta(path: Path) -> dict[str, Any]:
-    """The JSON object in scan.json, or {} when a (real) scan has none."""
+def read_meta(path: str | Path) -> dict[str, Any]:
+    """The JSON object in a scan.json, or {} when a (real) scan has none."""
+    path = Path(path)
     if not path.exists():
         return {}
     try:
@@ -278,19 +295,25 @@ def _read_meta(path: Path) -> dict[str, Any]:
     return meta
 
 
-def _check_meta(meta: dict[str, Any], num_points: int, num_masks: int, source: str) -> dict[str, Any]:
+def _check_meta(
+    meta: dict[str, Any], num_points: int, num_masks: int, source: str
+) -> dict[str, Any]:
     """A copy of ``meta`` over the defaults, checked against the format and the arrays."""
     meta = {**DEFAULT_META, **meta}
     if meta["format"] != SCAN_FORMAT:
         raise ScanError(f"{source}: scan format {meta['format']!r} is not {SCAN_FORMAT!r}")
     template = meta["query_template"]
     if not isinstance(template, str) or template.count("{}") != 1:
-        raise ScanError(f"{source}: query_template must be a string with one '{{}}', got {template!r}")
+        raise ScanError(
+            f"{source}: query_template must be a string with one '{{}}', got {template!r}"
+        )
     if not isinstance(meta["text_encoder"], str):
         raise ScanError(f"{source}: text_encoder must be a string, got {meta['text_encoder']!r}")
     for key, actual in (("num_points", num_points), ("num_masks", num_masks)):
         if key in meta and meta[key] != actual:
-            raise ScanError(f"{source}: scan.json says {key}={meta[key]} but the files hold {actual}")
+            raise ScanError(
+                f"{source}: scan.json says {key}={meta[key]} but the files hold {actual}"
+            )
     return meta
 
 
@@ -301,11 +324,12 @@ def _read_masks(openmask_dir: Path) -> np.ndarray:
     tensors = sorted(openmask_dir.glob("*_masks.pt"))
     if not tensors:
         raise ScanError(
-            f"no instance masks in {openmask_dir}: expected {MASKS_FILE} or OpenMask3D's *_masks.pt "
-            f"(run OpenMask3D on the scan, e.g. with perception.openmask_client)"
+            f"no instance masks in {openmask_dir}: expected {MASKS_FILE} or OpenMask3D's "
+            f"*_masks.pt (run OpenMask3D on the scan, e.g. with perception.openmask_client)"
         )
     if len(tensors) > 1:
-        raise ScanError(f"{openmask_dir} holds several *_masks.pt files ({[t.name for t in tensors]}); keep one")
+        names = [tensor.name for tensor in tensors]
+        raise ScanError(f"{openmask_dir} holds several *_masks.pt files {names}; keep one")
     import torch  # only real OpenMask3D outputs need torch; it is slow to import
 
     try:

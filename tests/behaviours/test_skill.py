@@ -11,7 +11,7 @@ from py_trees.common import Status
 
 from behaviours.context import Resources, Workers
 from behaviours.skill import CommandFailed, Compute, Skill, SkillFailure
-from fakes import FakeRobot, resources_for, tick_until_done
+from tests.fakes import FakeRobot, resources_for, tick_until_done
 
 
 class WalkThenCompute(Skill):

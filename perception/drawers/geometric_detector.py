@@ -1,0 +1,236 @@
+"""A drawer and handle detector from depth alone, for scenes no trained model has seen (and the simulator).
+
+Per capture: back-project the depth, fit the dominant vertical planes with RANSAC (open3d
+``segment_plane``); within each plane, the drawer fronts are the connected regions of in-plane pixels
+once the seams between them (pixels behind the plane or without depth) are removed; handles are compact
+regions standing 1-7 cm proud of a front (bars, knobs), or recessed 1-5 cm into it (cup handles), that
+the front surrounds. Sizes are checked in metres on the plane, so the detector works at any range and
+viewing angle. A front is reported only with a handle on it, since a bare panel (a cabinet's side, a
+wall) looks the same to depth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import NamedTuple
+
+import cv2
+import numpy as np
+import open3d as o3d
+
+from perception.drawers.detections import Detection2D, DrawerPerceptionError, check_capture
+from perception.geometry import unit
+from robot.interface import RgbdCapture
+
+
+@dataclass(frozen=True)
+class GeometricDetectorConfig:
+    """Thresholds of :class:`GeometricDrawerDetector`; lengths in metres, (low, high) pairs are ranges."""
+
+    plane_distance: float = 0.01  # a pixel within this of a plane lies on it
+    max_planes: int = 4  # planes fitted per capture (floor, walls and table tops are skipped)
+    sample_points: int = 8000  # depth points RANSAC sees
+    ransac_iterations: int = 300
+    min_plane_fraction: float = 0.03  # a plane needs this share of the sampled points
+    max_tilt_deg: float = 30.0  # how far a front's normal may tilt out of the horizontal
+    handle_offset: tuple[float, float] = (0.012, 0.07)  # how far a bar or knob stands in front of its front
+    recess_depth: tuple[float, float] = (0.012, 0.05)  # how deep a cup handle is
+    drawer_width: tuple[float, float] = (0.12, 1.6)
+    drawer_height: tuple[float, float] = (0.08, 1.2)
+    handle_length: tuple[float, float] = (0.015, 0.45)  # longer side of a handle
+    handle_thickness: tuple[float, float] = (0.006, 0.09)  # shorter side of a bar or knob
+    recess_thickness: tuple[float, float] = (0.015, 0.09)  # shorter side of a cup handle (seams are thinner)
+    min_fill: float = 0.6  # share of its width x height on the plane a front's region covers
+    min_handle_support: float = 0.5  # share of a protrusion's surroundings that must be front
+    min_recess_support: float = 0.85  # a recess must be enclosed by front
+    min_front_pixels: int = 300
+    min_handle_pixels: int = 10
+    ring_pixels: int = 3  # width of the surroundings looked at around a handle
+    border_penalty: float = 0.6  # confidence factor for fronts cut by the image border
+    bare_fronts: bool = False  # also report fronts with no handle found on them (side panels look alike)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for field in fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, tuple) and not 0 <= value[0] < value[1]:
+                raise DrawerPerceptionError(
+                    f"GeometricDetectorConfig.{field.name} must be (low, high) with 0 <= low < high, got {value}"
+                )
+        if self.plane_distance <= 0 or self.sample_points < 3 or self.max_planes < 1 or self.ransac_iterations < 1:
+            raise DrawerPerceptionError(
+                "GeometricDetectorConfig needs plane_distance > 0, sample_points >= 3, max_planes >= 1 "
+                "and ransac_iterations >= 1"
+            )
+        if min(self.handle_offset[0], self.recess_depth[0]) < self.plane_distance:
+            raise DrawerPerceptionError(
+                "GeometricDetectorConfig: handle_offset and recess_depth must start at or beyond plane_distance"
+            )
+
+
+@dataclass(frozen=True)
+class _Plane:
+    """A fitted plane in the camera frame, n . x + c = 0 with the camera on the positive side, and an
+    in-plane basis (``across`` horizontal, ``up`` along the plane's vertical)."""
+
+    normal: np.ndarray
+    offset: float
+    across: np.ndarray
+    up: np.ndarray
+
+
+class _Rays(NamedTuple):
+    """Per-column x and per-row y of the camera rays (x, y, 1), and fx * fy."""
+
+    x: np.ndarray
+    y: np.ndarray
+    focal_area: float
+
+
+class GeometricDrawerDetector:
+    """Drawers and handles from RGB-D geometry alone (see the module docstring); no model, no colour."""
+
+    def __init__(self, config: GeometricDetectorConfig | None = None) -> None:
+        self.config = config or GeometricDetectorConfig()
+
+    def detect(self, capture: RgbdCapture) -> list[Detection2D]:
+        """Drawer boxes (DoorDetect's "cabinet door") and handle boxes found in ``capture``'s depth."""
+        check_capture(capture)
+        cfg = self.config
+        depth = np.asarray(capture.depth, dtype=np.float32)
+        valid = np.isfinite(depth) & (depth > 0)
+        depth = np.where(valid, depth, np.float32(0.0))
+        k = capture.intrinsics
+        rays = _Rays(((np.arange(k.width) - k.cx) / k.fx).astype(np.float32),
+                     ((np.arange(k.height) - k.cy) / k.fy).astype(np.float32), k.fx * k.fy)
+        rows, cols = np.nonzero(valid)
+        if len(rows) == 0:
+            return []
+        pick = np.random.default_rng(cfg.seed).integers(0, len(rows), cfg.sample_points)
+        rows, cols = rows[pick], cols[pick]
+        sample = np.column_stack([rays.x[cols], rays.y[rows], np.ones(len(pick), np.float32)]) * depth[rows, cols, None]
+        up_camera = np.asarray(capture.camera_pose, dtype=float)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+        o3d.utility.random.seed(cfg.seed)
+        claimed = np.zeros_like(valid)
+        detections: list[Detection2D] = []
+        for _ in range(cfg.max_planes):
+            fitted = self._fit_plane(sample)
+            if fitted is None:
+                break
+            normal, offset = fitted
+            sample = sample[np.abs(sample @ normal + offset) >= cfg.plane_distance]
+            if abs(float(normal @ up_camera)) > np.sin(np.radians(cfg.max_tilt_deg)):
+                continue  # floor, table top, ceiling: not a front
+            across = unit(np.cross(up_camera, normal))
+            plane = _Plane(normal, offset, across, np.cross(normal, across))
+            in_plane, found = self._plane_detections(plane, depth, valid, claimed, rays)
+            detections += found
+            claimed |= in_plane
+        return detections
+
+    def _plane_detections(self, plane: _Plane, depth, valid, claimed, rays: _Rays) -> tuple[np.ndarray, list[Detection2D]]:
+        """The pixels on ``plane`` and the fronts (among pixels not ``claimed`` by an earlier plane) and
+        handles found on it; fronts without a handle are dropped unless ``bare_fronts``."""
+        cfg = self.config
+        n = plane.normal.astype(np.float32)
+        signed = depth * (n[0] * rays.x[None, :] + n[1] * rays.y[:, None] + n[2]) + np.float32(plane.offset)
+        in_plane = valid & (np.abs(signed) < cfg.plane_distance)
+        proud = valid & (signed >= cfg.handle_offset[0]) & (signed <= cfg.handle_offset[1])
+        recessed = valid & (signed <= -cfg.recess_depth[0]) & (signed >= -cfg.recess_depth[1])
+        handles = self._handles(proud, in_plane, valid, depth, rays, plane, recessed=False)
+        handles += self._handles(recessed, in_plane, valid, depth, rays, plane, recessed=True)
+        fronts = self._fronts(in_plane & ~claimed, depth, rays, plane)
+        if not cfg.bare_fronts:
+            fronts = [f for f in fronts if any(_contains(f.box, h.center) for h in handles)]
+        return in_plane, fronts + handles
+
+    def _fit_plane(self, points: np.ndarray) -> tuple[np.ndarray, float] | None:
+        """RANSAC plane through ``points`` refined by least squares on its inliers, camera side positive;
+        None when the best plane holds too few of the originally sampled points."""
+        cfg = self.config
+        min_inliers = max(3, int(cfg.min_plane_fraction * cfg.sample_points))
+        if len(points) < min_inliers:
+            return None
+        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
+        _, inliers = cloud.segment_plane(cfg.plane_distance, 3, cfg.ransac_iterations)
+        if len(inliers) < min_inliers:
+            return None
+        members = points[np.asarray(inliers)].astype(np.float64)
+        centroid = members.mean(axis=0)
+        normal = np.linalg.svd(members - centroid, full_matrices=False)[2][2]
+        offset = -float(normal @ centroid)
+        return (normal, offset) if offset > 0 else (-normal, -offset)
+
+    def _fronts(self, mask: np.ndarray, depth: np.ndarray, rays: _Rays, plane: _Plane) -> list[Detection2D]:
+        """Drawer fronts: 4-connected regions of in-plane pixels, eroded by one pixel so that thin seams
+        separate them, of a front's size and filling most of their width x height on the plane (a
+        rectangle does at any viewing angle); confidence = that fill."""
+        cfg = self.config
+        height, width = mask.shape
+        eroded = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8))
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(eroded, connectivity=4)
+        found = []
+        for label in range(1, count):
+            x, y, w, h, area = (int(v) for v in stats[label])
+            if area < cfg.min_front_pixels:
+                continue
+            across, along, metric_area = _footprint(labels, label, (x, y, w, h), depth, rays, plane)
+            fill = metric_area / max(across * along, 1e-9)
+            if not (_within(across, cfg.drawer_width) and _within(along, cfg.drawer_height) and fill >= cfg.min_fill):
+                continue
+            x0, y0, x1, y1 = x - 1, y - 1, x + w, y + h  # grow back the eroded pixel
+            cut = x0 <= 0 or y0 <= 0 or x1 >= width - 1 or y1 >= height - 1
+            box = (max(x0, 0) - 0.5, max(y0, 0) - 0.5, min(x1, width - 1) + 0.5, min(y1, height - 1) + 0.5)
+            found.append(Detection2D(box, min(fill, 1.0) * (cfg.border_penalty if cut else 1.0), "drawer"))
+        return found
+
+    def _handles(self, mask, in_plane, valid, depth, rays: _Rays, plane: _Plane, *, recessed: bool) -> list[Detection2D]:
+        """Handles: 8-connected regions of ``mask`` (pixels proud of, or recessed into, the plane) of a
+        handle's size whose surroundings are mostly front; confidence = that share of front."""
+        cfg = self.config
+        height, width = mask.shape
+        thickness_range = cfg.recess_thickness if recessed else cfg.handle_thickness
+        min_support = cfg.min_recess_support if recessed else cfg.min_handle_support
+        mask = mask.astype(np.uint8)
+        mask |= cv2.dilate(mask, np.ones((3, 3), np.uint8)) & ~valid  # bridge depth dropouts inside a handle
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        ring = cfg.ring_pixels
+        kernel = np.ones((2 * ring + 1, 2 * ring + 1), np.uint8)
+        found = []
+        for label in range(1, count):
+            x, y, w, h, area = (int(v) for v in stats[label])
+            if area < cfg.min_handle_pixels:
+                continue
+            sides = sorted(_footprint(labels, label, (x, y, w, h), depth, rays, plane)[:2])
+            if not (_within(sides[1], cfg.handle_length) and _within(sides[0], thickness_range)):
+                continue
+            r0, r1, c0, c1 = max(y - ring, 0), min(y + h + ring, height), max(x - ring, 0), min(x + w + ring, width)
+            region = (labels[r0:r1, c0:c1] == label).astype(np.uint8)
+            around = (cv2.dilate(region, kernel) > 0) & (region == 0) & valid[r0:r1, c0:c1]
+            support = float(in_plane[r0:r1, c0:c1][around].sum()) / max(int(around.sum()), 1)
+            if support >= min_support:
+                found.append(Detection2D((x - 0.5, y - 0.5, x + w - 0.5, y + h - 0.5), support, "handle"))
+        return found
+
+
+def _contains(box, point) -> bool:
+    return box[0] <= point[0] <= box[2] and box[1] <= point[1] <= box[3]
+
+
+def _within(value: float, bounds: tuple[float, float]) -> bool:
+    return bounds[0] <= value <= bounds[1]
+
+
+def _footprint(labels: np.ndarray, label: int, rect, depth: np.ndarray, rays: _Rays, plane: _Plane) -> tuple[float, float, float]:
+    """Extent (metres) of one labelled region's pixels with depth across and along ``plane``, and their
+    area on the plane (square metres, each pixel counting z^2 / (fx fy |n . ray|)); ~4000 pixels at most."""
+    x, y, w, h = rect
+    rows, cols = np.nonzero((labels[y:y + h, x:x + w] == label) & (depth[y:y + h, x:x + w] > 0))
+    step = max(1, len(rows) // 4000)
+    rows, cols = rows[::step] + y, cols[::step] + x
+    z = depth[rows, cols]
+    directions = np.column_stack([rays.x[cols], rays.y[rows], np.ones(len(z), np.float32)])
+    points = directions * z[:, None]
+    facing = np.maximum(np.abs(directions @ plane.normal), 1e-3)
+    area = step * float(np.sum(z.astype(np.float64) ** 2 / facing)) / rays.focal_area
+    return float(np.ptp(points @ plane.across)), float(np.ptp(points @ plane.up)), area

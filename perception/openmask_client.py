@@ -1,0 +1,220 @@
+"""Client for the reference OpenMask3D server: upload a scan folder, store masks and features.
+
+Protocol (the public spot-compose code): POST ``/openmask/save_and_predict`` with a multipart
+file field ``scene`` holding a zip of the scan folder (scene.ply, color/, depth/, intrinsic/,
+pose/) and query parameters name, overwrite, scene_intrinsic_resolution, each sent as a
+(type, value) pair. 200 answers with a zip of clip_features.npy (M, 768) and scene_MASKS.npy
+(N, M); 204 means no result, 408 a server-side timeout. Segmentation takes minutes.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+import uuid
+import zipfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import BinaryIO
+from urllib import error as urlerror
+from urllib import parse, request
+
+import numpy as np
+
+from perception.scan import (
+    FEATURES_FILE,
+    MASKS_FILE,
+    OPENMASK_DIR,
+    ScanError,
+    check_features,
+    check_masks,
+    read_meta,
+    read_ply,
+)
+from perception.text_encoder import CLIP_NAME
+
+DEFAULT_URL = "http://127.0.0.1:5001/openmask/save_and_predict"
+SERVER_INPUTS = ("scene.ply", "color", "depth", "intrinsic", "pose")
+NOT_UPLOADED = (OPENMASK_DIR, "ground_truth")  # our outputs, and what perception must never see
+_CHUNK = 1 << 20
+
+
+class OpenMaskError(RuntimeError):
+    """The OpenMask3D server could not be reached, failed, or sent an unusable reply."""
+
+
+class OpenMaskTimeout(OpenMaskError, TimeoutError):
+    """The server (408) or the connection timed out."""
+
+
+@dataclass(frozen=True)
+class OpenMaskResult:
+    """Where the server's output was written, and its size."""
+
+    masks_path: Path
+    features_path: Path
+    num_points: int
+    num_masks: int
+
+
+@dataclass(frozen=True)
+class OpenMaskClient:
+    """Runs OpenMask3D on a scan folder through the reference server and writes its outputs."""
+
+    url: str = DEFAULT_URL
+    timeout_s: float = 900.0
+    intrinsic_resolution: tuple[int, int] = (1440, 1920)  # (height, width) of the scan's frames
+
+    def segment(
+        self, folder: str | Path, *, name: str | None = None, overwrite: bool = True
+    ) -> OpenMaskResult:
+        """Upload ``folder``, then write openmask3d/scene_MASKS.npy and clip_features.npy into it.
+
+        ``name`` (default: the folder's name) is the server's scene name; ``overwrite`` lets the
+        server replace a scene of that name. Blocks until the server answers (minutes).
+        """
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise ScanError(f"scan folder {folder} does not exist or is not a folder")
+        missing = [item for item in SERVER_INPUTS if not (folder / item).exists()]
+        if missing:
+            raise ScanError(
+                f"{folder} cannot be segmented: OpenMask3D needs {', '.join(SERVER_INPUTS)}; "
+                f"missing {missing}"
+            )
+        num_points = len(read_ply(folder / "scene.ply")[0])
+        meta = read_meta(folder / "scan.json")  # fail before a minutes-long upload, not after
+        name = name or folder.name
+        with tempfile.TemporaryFile() as archive:
+            _zip_folder(folder, archive)
+            reply = self._post(archive, name, overwrite)
+        masks, features = _parse_reply(reply, num_points)
+        return _write_outputs(folder, masks, features, meta)
+
+    def _post(self, archive: BinaryIO, name: str, overwrite: bool) -> bytes:
+        """Stream the multipart upload and return the body of a 200 reply."""
+        height, width = self.intrinsic_resolution
+        typed = {
+            "name": ("str", name),
+            "overwrite": ("bool", str(bool(overwrite))),
+            "scene_intrinsic_resolution": ("str", f"[{height},{width}]"),
+        }  # each parameter is sent twice, type then value, as the reference client does
+        params = [(key, item) for key, pair in typed.items() for item in pair]
+        boundary = uuid.uuid4().hex
+        head = (
+            f"--{boundary}\r\n"
+            f'Content-Disposition: form-data; name="scene"; filename="{name}.zip"\r\n'
+            f"Content-Type: application/zip\r\n\r\n"
+        ).encode()
+        tail = f"\r\n--{boundary}--\r\n".encode()
+        size = archive.seek(0, io.SEEK_END)
+        archive.seek(0)
+        req = request.Request(
+            f"{self.url}?{parse.urlencode(params)}",
+            data=_stream(head, archive, tail),
+            method="POST",
+            headers={
+                "Content-Type": f"multipart/form-data; boundary={boundary}",
+                "Content-Length": str(len(head) + size + len(tail)),
+            },
+        )
+        server = f"OpenMask3D at {self.url}"
+        try:
+            with request.urlopen(req, timeout=self.timeout_s) as response:
+                if response.status == 204:
+                    raise OpenMaskError(f"{server} returned no result (204) for scene {name!r}")
+                return response.read()
+        except urlerror.HTTPError as failure:
+            detail = _error_message(failure.read())
+            if failure.code == 408:
+                raise OpenMaskTimeout(f"{server} timed out (408): {detail}") from None
+            raise OpenMaskError(f"{server} failed ({failure.code}): {detail}") from None
+        except (TimeoutError, urlerror.URLError) as failure:
+            if isinstance(failure, TimeoutError) or isinstance(failure.reason, TimeoutError):
+                raise OpenMaskTimeout(f"no answer from {server} within {self.timeout_s} s") from None
+            raise OpenMaskError(
+                f"cannot reach {server} ({failure.reason}); is its server running?"
+            ) from None
+        except OSError as failure:  # e.g. the server dropped the connection mid-reply
+            raise OpenMaskError(f"connection to {server} failed: {failure}") from None
+
+
+def _zip_folder(folder: Path, archive: BinaryIO) -> None:
+    """Zip the scan's files (paths relative to the folder), without our outputs or ground truth."""
+    with zipfile.ZipFile(archive, "w", zipfile.ZIP_STORED) as zipped:
+        for path in sorted(folder.rglob("*")):
+            relative = path.relative_to(folder)
+            if path.is_file() and relative.parts[0] not in NOT_UPLOADED and path.suffix != ".zip":
+                zipped.write(path, relative.as_posix())
+
+
+def _stream(head: bytes, archive: BinaryIO, tail: bytes) -> Iterator[bytes]:
+    yield head
+    while chunk := archive.read(_CHUNK):
+        yield chunk
+    yield tail
+
+
+def _error_message(body: bytes) -> str:
+    """The server's JSON ``error`` field, or the start of its body."""
+    try:
+        return str(json.loads(body)["error"])
+    except (ValueError, KeyError, TypeError):
+        return body[:200].decode("utf-8", "replace") or "no details"
+
+
+def _parse_reply(body: bytes, num_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Masks (N, M) uint8 and features (M, D) float32 from the reply zip, checked."""
+    try:
+        with zipfile.ZipFile(io.BytesIO(body)) as zipped:
+            arrays = {
+                Path(entry).name: np.load(io.BytesIO(zipped.read(entry)), allow_pickle=False)
+                for entry in zipped.namelist()
+                if Path(entry).name in (MASKS_FILE, FEATURES_FILE)
+            }
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError) as failure:
+        raise OpenMaskError(f"OpenMask3D reply is not a zip of .npy files: {failure}") from None
+    if set(arrays) != {MASKS_FILE, FEATURES_FILE}:
+        missing = sorted({MASKS_FILE, FEATURES_FILE} - set(arrays))
+        raise OpenMaskError(f"OpenMask3D reply lacks {missing}")
+    try:
+        masks = check_masks(arrays[MASKS_FILE], num_points, f"OpenMask3D's {MASKS_FILE}")
+        features = check_features(
+            arrays[FEATURES_FILE], masks.shape[1], f"OpenMask3D's {FEATURES_FILE}"
+        )
+    except ScanError as failure:
+        raise OpenMaskError(str(failure)) from None
+    return masks.astype(np.uint8), features
+
+
+def _write_outputs(
+    folder: Path, masks: np.ndarray, features: np.ndarray, meta: dict
+) -> OpenMaskResult:
+    """Write both arrays (each atomically); a scan.json present is updated to describe them."""
+    out = folder / OPENMASK_DIR
+    out.mkdir(exist_ok=True)
+    for file, array in ((MASKS_FILE, masks), (FEATURES_FILE, features)):
+        buffer = io.BytesIO()
+        np.save(buffer, array)
+        _atomic_write(out / file, buffer.getvalue())
+    if (folder / "scan.json").exists():
+        meta = {**meta, "num_points": masks.shape[0], "num_masks": masks.shape[1]}
+        meta["text_encoder"] = CLIP_NAME  # OpenMask3D's features are CLIP's
+        _atomic_write(folder / "scan.json", json.dumps(meta, indent=2).encode())
+    return OpenMaskResult(out / MASKS_FILE, out / FEATURES_FILE, masks.shape[0], masks.shape[1])
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    """Replace ``path`` by ``data`` so that readers see the old file or the new one, never half."""
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(handle, "wb") as file:
+            file.write(data)
+        os.chmod(temporary, 0o644)
+        os.replace(temporary, path)
+    except BaseException:
+        os.unlink(temporary)
+        raise

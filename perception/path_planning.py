@@ -1,0 +1,198 @@
+"""Walking paths for the body across the scan's floor plane.
+
+A grid of clearances (distance from each cell to the nearest footprint-band obstacle point or the
+scan's edge) is searched with Dijkstra (scipy): cells closer than the body's half width are
+blocked, cells inside the extra ``clearance`` margin cost more. The cell path is then shortcut to
+few straight segments and ends exactly at the goal pose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree
+
+from perception.body_planning import ObstacleMap
+from perception.geometry import planar_pose
+from robot.interface import SPOT, SpotGeometry
+
+MARGIN_COST = 5.0
+"""Extra cost per metre walked inside the clearance margin (a metre there costs six outside)."""
+
+CLEARANCE_HORIZON = 1.0
+"""Clearances are computed up to this distance (metres); farther obstacles read as this far."""
+
+_NEIGHBOURS = ((1, 0), (0, 1), (1, 1), (1, -1))
+"""Half of the 8-neighbourhood: the graph is undirected."""
+
+
+class NoPathError(ValueError):
+    """No collision-free path joins the start and the goal."""
+
+
+@dataclass(frozen=True, eq=False)
+class OccupancyGrid:
+    """Clearance per cell of a floor-plane grid: metres from the cell centre to the nearest obstacle.
+
+    Cell (i, j) is centred at ``origin + (i, j) * resolution``; the scan's edge counts as an obstacle
+    (nothing is known beyond it).
+    """
+
+    origin: np.ndarray  # (2,) xy of the centre of cell (0, 0)
+    resolution: float
+    clearance: np.ndarray  # (nx, ny) metres, capped at CLEARANCE_HORIZON
+
+    @classmethod
+    def from_tree(cls, tree: cKDTree, bounds: np.ndarray, resolution: float = 0.05) -> "OccupancyGrid":
+        """Grid over ``bounds`` ([[xmin, ymin], [xmax, ymax]]) from a KD-tree of obstacle xy points."""
+        bounds = np.asarray(bounds, dtype=float)
+        if resolution <= 0:
+            raise ValueError(f"resolution must be positive, got {resolution}")
+        if bounds.shape != (2, 2) or np.any(bounds[0] >= bounds[1]):
+            raise ValueError(f"bounds must be [[xmin, ymin], [xmax, ymax]] with min < max, got {bounds.tolist()}")
+        shape = np.floor((bounds[1] - bounds[0]) / resolution).astype(int) + 1
+        xs = bounds[0, 0] + np.arange(shape[0]) * resolution
+        ys = bounds[0, 1] + np.arange(shape[1]) * resolution
+        centres = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+        to_points = tree.query(centres, distance_upper_bound=CLEARANCE_HORIZON)[0]
+        to_edge = np.minimum(centres - bounds[0], bounds[1] - centres).min(axis=1)
+        clearance = np.minimum(np.minimum(to_points, to_edge), CLEARANCE_HORIZON).reshape(shape)
+        return cls(origin=bounds[0].copy(), resolution=float(resolution), clearance=clearance)
+
+    @classmethod
+    def from_points(cls, points_xy: np.ndarray, bounds: np.ndarray, resolution: float = 0.05) -> "OccupancyGrid":
+        """Grid over ``bounds`` from obstacle points (N, 2) in the floor plane."""
+        points_xy = np.asarray(points_xy, dtype=float).reshape(-1, 2)
+        return cls.from_tree(cKDTree(points_xy), bounds, resolution)
+
+    @classmethod
+    def from_obstacles(cls, obstacles: ObstacleMap, resolution: float = 0.05) -> "OccupancyGrid":
+        """Grid from an :class:`ObstacleMap`'s footprint band, reusing its KD-tree."""
+        return cls.from_tree(obstacles.footprint_tree, obstacles.bounds, resolution)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.clearance.shape
+
+    def cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest cell (N, 2) of each point (N, 2), and whether the point lies on the grid (N,)."""
+        index = np.rint((np.asarray(xy, dtype=float).reshape(-1, 2) - self.origin) / self.resolution).astype(int)
+        inside = np.all((index >= 0) & (index < np.asarray(self.shape)), axis=1)
+        return np.clip(index, 0, np.asarray(self.shape) - 1), inside
+
+    def centres(self, cells: np.ndarray) -> np.ndarray:
+        """xy of cell centres (N, 2)."""
+        return self.origin + np.asarray(cells, dtype=float) * self.resolution
+
+    def clearance_at(self, xy: np.ndarray) -> np.ndarray:
+        """Clearance of each point's nearest cell (N,); 0 off the grid."""
+        index, inside = self.cells(xy)
+        return np.where(inside, self.clearance[index[:, 0], index[:, 1]], 0.0)
+
+
+def _grid_graph(free: np.ndarray, cost: np.ndarray, resolution: float) -> csr_matrix:
+    """Sparse 8-connected graph over free cells; an edge weighs its length times its cells' mean cost."""
+    nx, ny = free.shape
+    ix, iy = np.nonzero(free)
+    sources, targets, weights = [], [], []
+    for dx, dy in _NEIGHBOURS:
+        jx, jy = ix + dx, iy + dy
+        ok = (jx < nx) & (jy >= 0) & (jy < ny)
+        ok[ok] = free[jx[ok], jy[ok]]
+        a, b = ix[ok] * ny + iy[ok], jx[ok] * ny + jy[ok]
+        sources.append(a)
+        targets.append(b)
+        weights.append(resolution * np.hypot(dx, dy) * (cost.ravel()[a] + cost.ravel()[b]) / 2)
+    return csr_matrix(
+        (np.concatenate(weights), (np.concatenate(sources), np.concatenate(targets))), shape=(nx * ny, nx * ny)
+    )
+
+
+def _segment_clearance(grid: OccupancyGrid, start: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """(J,) smallest clearance along each straight segment from ``start`` to ``ends`` (J, 2)."""
+    count = max(2, int(np.ceil(np.linalg.norm(ends - start, axis=1).max() / (grid.resolution / 2))) + 1)
+    fractions = np.linspace(0.0, 1.0, count)
+    samples = start + fractions[None, :, None] * (ends - start)[:, None, :]
+    return grid.clearance_at(samples.reshape(-1, 2)).reshape(len(ends), count).min(axis=1)
+
+
+def shortcut(points: np.ndarray, grid: OccupancyGrid, wanted: float) -> np.ndarray:
+    """Indices of the points kept when each is joined straight to the farthest one it may reach.
+
+    A straight segment may replace the path between two points when its clearance is at least
+    ``wanted``, or at least what the replaced stretch of the path had where that was less.
+    """
+    along = grid.clearance_at(points)
+    kept, current = [0], 0
+    while current < len(points) - 1:
+        needed = np.minimum(wanted, np.minimum.accumulate(along[current:])[1:])
+        ok = _segment_clearance(grid, points[current], points[current + 1:]) >= needed
+        ok[0] = True  # the next point of the path itself is always reachable
+        current += 1 + int(np.flatnonzero(ok)[-1])
+        kept.append(current)
+    return np.asarray(kept)
+
+
+def _pose_xy(pose, name: str) -> np.ndarray:
+    pose = np.asarray(pose, dtype=float)
+    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+        raise ValueError(f"{name} must be a finite 4x4 pose, got shape {pose.shape}")
+    return pose[:2, 3].copy()
+
+
+def plan_path(
+    start_pose: np.ndarray,
+    goal_pose: np.ndarray,
+    obstacles: ObstacleMap | OccupancyGrid,
+    *,
+    resolution: float = 0.05,
+    clearance: float = 0.1,
+    geometry: SpotGeometry = SPOT,
+) -> list[np.ndarray]:
+    """Body waypoints (4x4, map frame) from ``start_pose`` to ``goal_pose``, which is the last one.
+
+    Intermediate waypoints head along the path; the start itself is not included. The body needs its
+    half width of clearance everywhere and prefers ``clearance`` more. An OccupancyGrid is used as
+    given (its own resolution); an ObstacleMap is gridded at ``resolution``.
+    Raises NoPathError when an end is off the scan or in collision, or the goal is cut off.
+    """
+    start, goal = _pose_xy(start_pose, "start_pose"), _pose_xy(goal_pose, "goal_pose")
+    if clearance < 0:
+        raise ValueError(f"clearance must be non-negative, got {clearance}")
+    grid = obstacles if isinstance(obstacles, OccupancyGrid) else OccupancyGrid.from_obstacles(obstacles, resolution)
+    half_width = geometry.body_width / 2
+    ends, on_grid = grid.cells(np.stack([start, goal]))
+    rooms = grid.clearance_at(np.stack([start, goal]))
+    for name, xy, inside, room in zip(("start", "goal"), (start, goal), on_grid, rooms):
+        if not inside:
+            raise NoPathError(f"{name} pose at {np.round(xy, 2).tolist()} lies outside the scanned area")
+        if room < half_width:
+            raise NoPathError(f"{name} pose at {np.round(xy, 2).tolist()} is {room:.2f} m from the nearest obstacle; "
+                              f"the body needs {half_width:.2f} m")
+
+    free = grid.clearance >= half_width
+    cost = 1.0 + MARGIN_COST * (grid.clearance < half_width + clearance)
+    nodes = ends[:, 0] * grid.shape[1] + ends[:, 1]
+    distance, previous = dijkstra(_grid_graph(free, cost, grid.resolution), directed=False,
+                                  indices=int(nodes[0]), return_predecessors=True)
+    if not np.isfinite(distance[nodes[1]]):
+        raise NoPathError(f"no path from {np.round(start, 2).tolist()} to {np.round(goal, 2).tolist()}: the goal is "
+                          f"cut off from the start for a body needing {half_width:.2f} m of clearance")
+    chain = [int(nodes[1])]
+    while chain[-1] != nodes[0]:
+        chain.append(int(previous[chain[-1]]))
+    cells = np.column_stack(np.unravel_index(np.asarray(chain[::-1]), grid.shape))
+    points = grid.centres(cells)
+    points[0], points[-1] = start, goal
+    if len(points) == 1:
+        points = np.stack([start, goal])
+
+    corners = points[shortcut(points, grid, half_width + clearance)]
+    height = float(goal_pose[2, 3])
+    heading = np.diff(corners, axis=0)
+    waypoints = [planar_pose(x, y, float(np.arctan2(dy, dx)), height)
+                 for (x, y), (dx, dy) in zip(corners[1:-1], heading[:-1])]
+    return waypoints + [np.asarray(goal_pose, dtype=float).copy()]

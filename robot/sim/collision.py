@@ -1,0 +1,82 @@
+"""Exact oriented-box versus triangle-mesh tests against the world's bodies.
+
+The robot's footprint and its gripper are modelled as boxes; a box collides with a body when
+it intersects one of the body's triangles (separating-axis test). Boxes are checked along
+swept paths in small steps, so surfaces are crossed, never jumped over.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Collection, Iterable
+
+import numpy as np
+
+from perception.geometry import transform_points
+from robot.sim.body_meshes import BodyMeshes
+
+_UNIT_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+
+
+@dataclass(frozen=True)
+class OrientedBox:
+    """A box whose centre and axes are ``pose`` (4x4, map <- box) with ``half_extents`` (3,)."""
+
+    pose: np.ndarray
+    half_extents: np.ndarray
+
+    def corners(self) -> np.ndarray:
+        """The eight corners (8, 3) in the map frame."""
+        return transform_points(self.pose, _UNIT_CORNERS * self.half_extents)
+
+    def shrunk(self, amount: float) -> "OrientedBox":
+        """The same box with every face moved ``amount`` inwards (never below zero size)."""
+        return OrientedBox(self.pose, np.maximum(np.asarray(self.half_extents) - amount, 0.0))
+
+
+def triangles_intersect_box(box: OrientedBox, corners: np.ndarray) -> np.ndarray:
+    """Which triangles (N, 3, 3 corner points, map frame) intersect ``box``: (N,) bool.
+
+    Separating-axis test with the box's 3 axes, each triangle's normal and the 9 cross
+    products of box axes and triangle edges; touching counts as intersecting.
+    """
+    half = np.asarray(box.half_extents, dtype=float)
+    rotation, centre = box.pose[:3, :3], box.pose[:3, 3]
+    v = (np.asarray(corners, dtype=float) - centre) @ rotation  # triangle corners in the box frame
+    hit = np.all((v.min(axis=1) <= half) & (v.max(axis=1) >= -half), axis=1)
+    v = v[hit]
+    edges = (v[:, 1] - v[:, 0], v[:, 2] - v[:, 1], v[:, 0] - v[:, 2])
+    normal = np.cross(edges[0], edges[1])
+    inside = np.abs(np.einsum("nj,nj->n", normal, v[:, 0])) <= np.abs(normal) @ half
+    for edge in edges:
+        for axis_index in range(3):
+            axis = np.cross(np.eye(3)[axis_index], edge)
+            projections = np.einsum("nkj,nj->nk", v, axis)
+            radius = np.abs(axis) @ half
+            inside &= (projections.min(axis=1) <= radius) & (projections.max(axis=1) >= -radius)
+    result = np.zeros(len(hit), dtype=bool)
+    result[np.flatnonzero(hit)] = inside
+    return result
+
+
+class WorldCollider:
+    """Finds the world bodies that boxes penetrate by more than ``tolerance`` metres."""
+
+    def __init__(self, meshes: BodyMeshes, tolerance: float = 1e-3) -> None:
+        self.meshes = meshes
+        self.tolerance = tolerance
+
+    def first_penetrated(self, boxes: Iterable[OrientedBox], exclude: Collection[str] = ()) -> str | None:
+        """Name of the first body (in world order) one of ``boxes`` penetrates, else None."""
+        boxes = [box.shrunk(self.tolerance) for box in boxes]
+        box_bounds = [(c.min(axis=0), c.max(axis=0)) for c in (box.corners() for box in boxes)]
+        for name in self.meshes.world.bodies:
+            if name in exclude:
+                continue
+            placed = self.meshes.placed(name)
+            for box, (low, high) in zip(boxes, box_bounds):
+                if np.any(low > placed.bounds[1]) or np.any(high < placed.bounds[0]):
+                    continue
+                if triangles_intersect_box(box, placed.corners).any():
+                    return name
+        return None

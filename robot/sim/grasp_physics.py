@@ -1,0 +1,232 @@
+"""Grasp physics: where closing fingers stop, whether the grip holds, slips and falls.
+
+A grip holds when both fingers meet the same body with antipodal contacts: each contact
+normal lies within the friction cone (half angle atan(friction)) of the closing line.
+Objects then move rigidly with the hand; hard objects (``properties["slip"] > 0``) may slip
+out when first moved, with a probability growing with the grasp's distance from their
+centroid; released or slipped objects fall straight down onto the surface below them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from perception.geometry import invert, make_pose, transform_points, unit
+from robot.sim.body_meshes import BodyMeshes
+from robot.sim.raycast import WorldRaycaster
+from robot.sim.spot_model import GRIPPER, GripperModel
+from robot.sim.world_model import Category, World
+
+DEFAULT_FRICTION = 0.6
+CONTACT_BAND = 1e-3
+"""Pad rays that hit within this distance of the first contact share it (flat faces)."""
+
+
+@dataclass(frozen=True)
+class FingerContact:
+    """Where a closing finger first touches a body: point and outward normal (map frame),
+    how far the finger travelled, and whether it started inside the body."""
+
+    body: str
+    point: np.ndarray
+    normal: np.ndarray
+    travel: float
+    inside: bool
+
+
+@dataclass(frozen=True)
+class GraspOutcome:
+    """What closing the gripper does: the final ``opening``, the ``body`` gripped (None if the
+    fingers close past everything), why, and each finger's first contact (+y, -y)."""
+
+    opening: float
+    body: str | None
+    reason: str
+    contacts: tuple[FingerContact | None, FingerContact | None]
+
+
+def friction_of(world: World, name: str) -> float:
+    """Coulomb friction coefficient of a body (``properties["friction"]``, default 0.6)."""
+    return float(world.bodies[name].properties.get("friction", DEFAULT_FRICTION))
+
+
+def _finger_contact(
+    raycaster: WorldRaycaster, hand_pose: np.ndarray, opening: float, side: int, gripper: GripperModel
+) -> FingerContact | None:
+    origins = gripper.pad_points(hand_pose, opening, side)
+    direction = -side * hand_pose[:3, 1]
+    hits = raycaster.cast(origins, np.tile(direction, (len(origins), 1)))
+    valid = hits.hit & (hits.t <= opening)
+    if not valid.any():
+        return None
+    first = int(np.argmin(np.where(valid, hits.t, np.inf)))
+    near = valid & (hits.t <= hits.t[first] + CONTACT_BAND) & (hits.body_index == hits.body_index[first])
+    points = origins[near] + hits.t[near, None] * direction
+    normal = unit(hits.normals[near].mean(axis=0))
+    inside = bool(np.dot(normal, direction) > 0.0)  # a back face: the ray started inside the body
+    return FingerContact(hits.body(first), points.mean(axis=0), normal, float(hits.t[first]), inside)
+
+
+def close_gripper(
+    world: World,
+    raycaster: WorldRaycaster,
+    hand_pose: np.ndarray,
+    start_opening: float,
+    target_opening: float,
+    gripper: GripperModel = GRIPPER,
+) -> GraspOutcome:
+    """Close the fingers from ``start_opening`` towards ``target_opening`` at ``hand_pose`` (map).
+
+    Each finger casts rays from its pad along the closing line and stops at its first contact;
+    the body is gripped only if both fingers touch it antipodally before the target opening.
+    """
+    plus = _finger_contact(raycaster, hand_pose, start_opening, 1, gripper)
+    minus = _finger_contact(raycaster, hand_pose, start_opening, -1, gripper)
+    contacts = (plus, minus)
+
+    def miss(reason: str) -> GraspOutcome:
+        return GraspOutcome(target_opening, None, reason, contacts)
+
+    if plus is None and minus is None:
+        return miss("closed on nothing")
+    if plus is None or minus is None:
+        return miss(f"only one finger touched {(plus or minus).body}")
+    for contact in contacts:
+        if contact.inside:
+            return miss(f"{contact.body} is wider than the opening: a finger started inside it")
+    if plus.body != minus.body:
+        return miss(f"fingers touched different bodies {plus.body} and {minus.body}")
+    width = start_opening - plus.travel - minus.travel
+    if width <= target_opening:
+        return miss(f"fingers reached the target opening before gripping {plus.body}")
+    cone = np.degrees(np.arctan(friction_of(world, plus.body)))
+    closing = hand_pose[:3, 1]
+    for contact, facing in ((plus, closing), (minus, -closing)):
+        angle = np.degrees(np.arccos(np.clip(np.dot(contact.normal, facing), -1.0, 1.0)))
+        if angle > cone:
+            return miss(
+                f"contact on {contact.body} is {angle:.0f} deg off the closing line, "
+                f"outside the friction cone ({cone:.0f} deg)"
+            )
+    return GraspOutcome(width, plus.body, f"holding {plus.body}", contacts)
+
+
+def volume_centroid(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Centroid of the solid a closed, outward-oriented triangle mesh bounds (vertex mean if flat)."""
+    a, b, c = (vertices[triangles[:, k]] for k in range(3))
+    volumes = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+    total = volumes.sum()
+    if abs(total) < 1e-12:
+        return vertices.mean(axis=0)
+    return (volumes[:, None] * (a + b + c) / 4.0).sum(axis=0) / total
+
+
+def slip_probability(world: World, meshes: BodyMeshes, name: str, a: np.ndarray, b: np.ndarray) -> float:
+    """Chance that body ``name`` slips from a grip with contacts ``a`` and ``b``.
+
+    ``properties["slip"]`` times the centroid's distance from the closing line relative to
+    half the body's largest extent (the lever gravity has against the grip), clipped to 0..1.
+    """
+    slip = float(world.bodies[name].properties.get("slip", 0.0))
+    if slip <= 0.0:
+        return 0.0
+    placed = meshes.placed(name)
+    vertices = np.concatenate([p.vertices for p in placed.parts])
+    offset = 0
+    triangles = []
+    for part in placed.parts:
+        triangles.append(part.triangles + offset)
+        offset += len(part.vertices)
+    centroid = volume_centroid(vertices, np.concatenate(triangles))
+    line = unit(b - a)
+    lever = np.linalg.norm((centroid - a) - np.dot(centroid - a, line) * line)
+    local = transform_points(invert(world.bodies[name].pose), vertices)
+    size = float(np.ptp(local, axis=0).max()) / 2
+    return float(np.clip(slip * lever / size, 0.0, 1.0))
+
+
+def drop_to_support(world: World, meshes: BodyMeshes, raycaster: WorldRaycaster, name: str) -> str | None:
+    """Let body ``name`` fall straight down onto the highest surface below it; return that support.
+
+    The body keeps its orientation and becomes a child of its support (so it rides along in a
+    drawer). Returns None and leaves it in place when there is nothing below.
+    """
+    vertices = np.concatenate([p.vertices for p in meshes.placed(name).parts])
+    bottom = float(vertices[:, 2].min())
+    stride = max(1, len(vertices) // 200)
+    origins = np.column_stack([vertices[::stride, :2], np.full(len(vertices[::stride]), bottom - 1e-4)])
+    hits = raycaster.cast(origins, np.tile([0.0, 0.0, -1.0], (len(origins), 1)))
+    below = hits.hit & (hits.body_index != hits.names.index(name))
+    if not below.any():
+        return None
+    first = int(np.argmin(np.where(below, hits.t, np.inf)))
+    support = hits.body(first)
+    body = world.bodies[name]
+    world.move(name, make_pose(translation=(0.0, 0.0, -(hits.t[first] + 1e-4))) @ body.pose)
+    body.parent = support
+    return support
+
+
+class Grip(Protocol):
+    """What the fingers hold, and how it limits and follows the hand."""
+
+    body: str
+
+    def follow(self, world: World, hand_pose: np.ndarray) -> np.ndarray | None:
+        """Move the held body with a hand commanded to ``hand_pose``; return the hand pose the
+        body lets the hand reach, or None when the body slipped out of the fingers."""
+
+
+@dataclass
+class RigidGrip:
+    """An object held rigidly at the pose it had when grasped; it may slip when first moved."""
+
+    body: str
+    hand_to_body: np.ndarray
+    grasp_hand_pose: np.ndarray
+    slip_probability: float
+    rng: np.random.Generator
+    slip_checked: bool = False
+
+    def follow(self, world: World, hand_pose: np.ndarray) -> np.ndarray | None:
+        target = hand_pose @ self.hand_to_body
+        if np.allclose(target, world.bodies[self.body].pose, atol=1e-12):
+            return hand_pose
+        if not self.slip_checked:
+            self.slip_checked = True
+            if self.slip_probability > 0.0 and self.rng.random() < self.slip_probability:
+                return None
+        world.move(self.body, target)
+        return hand_pose
+
+
+@dataclass
+class FixedGrip:
+    """A grip on a body that does not move (furniture, structure): it holds the hand in place."""
+
+    body: str
+    hand_pose: np.ndarray
+
+    def follow(self, world: World, hand_pose: np.ndarray) -> np.ndarray | None:
+        return self.hand_pose
+
+
+def grip_for(
+    world: World, meshes: BodyMeshes, outcome: GraspOutcome, hand_pose: np.ndarray, rng: np.random.Generator
+) -> Grip:
+    """The grip a successful ``outcome`` gives at ``hand_pose``: objects move with the hand.
+
+    This is the extension point for articulated bodies: a drawer held by its handle gets a
+    :class:`FixedGrip` here until a grip that slides along its ``PrismaticJoint`` replaces it.
+    """
+    if outcome.body is None:
+        raise ValueError(f"cannot grip: the grasp outcome holds nothing ({outcome.reason})")
+    body = world.bodies[outcome.body]
+    if body.category is Category.OBJECT:
+        plus, minus = outcome.contacts
+        chance = slip_probability(world, meshes, body.name, plus.point, minus.point)
+        return RigidGrip(body.name, invert(hand_pose) @ body.pose, hand_pose.copy(), chance, rng)
+    return FixedGrip(body.name, hand_pose.copy())

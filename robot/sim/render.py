@@ -1,0 +1,104 @@
+"""Simulated hand RGB-D camera: ray-cast colour and time-of-flight depth of the world.
+
+Colour is each part's colour lit by an ambient term plus a Lambertian light at the camera,
+with uniform pixel noise. Depth is z-depth in metres with range-dependent noise, random dropouts,
+dropouts at grazing angles and no return beyond the sensor's range (0 = invalid).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from perception.geometry import HAND_TO_OPTICAL, make_pose
+from robot.interface import SPOT, CameraIntrinsics
+from robot.sim.raycast import WorldRaycaster
+
+HAND_CAMERA = CameraIntrinsics(fx=552.0, fy=552.0, cx=319.5, cy=239.5, width=640, height=480)
+"""Intrinsics of the simulated hand camera (Spot's hand colour camera at 640 x 480)."""
+
+
+def hand_camera_pose(hand_pose: np.ndarray) -> np.ndarray:
+    """map <- camera (optical frame) for a hand at ``hand_pose``."""
+    return hand_pose @ make_pose(translation=SPOT.hand_camera) @ HAND_TO_OPTICAL
+
+
+@dataclass(frozen=True)
+class DepthSensorModel:
+    """Time-of-flight depth errors: noise sigma = ``sigma_base`` + ``sigma_per_metre`` * range,
+    a random ``dropout`` fraction, no return where the surface is seen at more than
+    ``grazing_angle_deg`` from its normal or beyond ``max_range`` metres."""
+
+    sigma_base: float = 0.002
+    sigma_per_metre: float = 0.005
+    dropout: float = 0.02
+    grazing_angle_deg: float = 80.0
+    max_range: float = 3.0
+
+
+@dataclass(frozen=True)
+class ShadingModel:
+    """Colour formation: ``ambient`` + (1 - ambient) * Lambert, plus uniform pixel noise of at
+    most ``pixel_noise`` levels (0..255 units) per channel."""
+
+    ambient: float = 0.4
+    pixel_noise: int = 3
+
+
+class HandCameraRenderer:
+    """Renders what the hand camera sees by casting one ray per pixel into the world."""
+
+    def __init__(
+        self,
+        raycaster: WorldRaycaster,
+        intrinsics: CameraIntrinsics = HAND_CAMERA,
+        sensor: DepthSensorModel = DepthSensorModel(),
+        shading: ShadingModel = ShadingModel(),
+        depth_noise: bool = True,
+    ) -> None:
+        self.raycaster = raycaster
+        self.intrinsics = intrinsics
+        self.sensor = sensor
+        self.shading = shading
+        self.depth_noise = depth_noise
+        cols, rows = np.meshgrid(np.arange(intrinsics.width), np.arange(intrinsics.height))
+        self._pixel_rays = np.stack(
+            [(cols - intrinsics.cx) / intrinsics.fx, (rows - intrinsics.cy) / intrinsics.fy, np.ones(cols.shape)],
+            axis=-1,
+        ).reshape(-1, 3).astype(np.float32)  # optical-frame directions with unit z: ray distance = z-depth
+        self._ray_length = np.linalg.norm(self._pixel_rays, axis=1)
+        self._rays = np.empty((len(self._pixel_rays), 6), dtype=np.float32)
+
+    def render(self, camera_pose: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Colour (H, W, 3) uint8 and depth (H, W) float32 metres seen from ``camera_pose`` (map <- optical)."""
+        rotation = camera_pose[:3, :3].astype(np.float32)
+        self._rays[:, :3] = camera_pose[:3, 3]
+        self._rays[:, 3:] = self._pixel_rays @ rotation.T
+        hits = self.raycaster.cast_rays(self._rays)
+        hit = hits.hit
+        depth = np.where(hit, hits.t, np.float32(0.0))
+        ranges = depth * self._ray_length
+        cosine = np.abs(np.einsum("ij,ij->i", hits.normals, self._rays[:, 3:])) / self._ray_length
+        cosine[~hit] = 0.0
+
+        light = self.shading.ambient + (1.0 - self.shading.ambient) * cosine
+        color = hits.colors * (light * 255.0)[:, None]
+        noise = self.shading.pixel_noise
+        color += rng.integers(-noise, noise + 1, color.shape, dtype=np.int16)
+        color[~hit] = 0.0
+
+        valid = hit & (ranges <= self.sensor.max_range)
+        valid &= cosine >= np.cos(np.radians(self.sensor.grazing_angle_deg))
+        if self.depth_noise:
+            sigma = self.sensor.sigma_base + self.sensor.sigma_per_metre * ranges
+            noise_along_ray = rng.standard_normal(ranges.shape, dtype=np.float32) * sigma
+            depth += np.divide(noise_along_ray * depth, ranges, out=np.zeros_like(ranges), where=ranges > 0)
+            valid &= rng.random(depth.shape, dtype=np.float32) >= self.sensor.dropout
+        depth[~valid] = 0.0
+
+        shape = (self.intrinsics.height, self.intrinsics.width)
+        return (
+            np.clip(color, 0, 255).astype(np.uint8).reshape(*shape, 3),
+            depth.astype(np.float32).reshape(shape),
+        )

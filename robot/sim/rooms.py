@@ -1,0 +1,691 @@
+"""Procedural, seeded rooms: floor, walls, furniture and objects placed at a chosen difficulty.
+
+A room is a function of its seed and its resolved request (target kind, placement difficulty):
+``generate_room(seed)`` and ``generate_room(seed, **world.recipe)`` give the same world. Placement
+difficulties follow the paper's Table I: easy = the middle of an open table, medium = near a wall
+beside other objects, hard = on a shelf under a board, low down, or in clutter.
+Furniture comes from ``FURNITURE_BUILDERS``; a builder (e.g. a cabinet with drawers) adds bodies,
+floor footprints and supporting surfaces to a :class:`RoomPlan`.
+"""
+
+from __future__ import annotations
+
+import enum
+import re
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from perception.geometry import invert, make_pose, planar_pose, transform_points
+from robot.interface import SPOT
+from robot.sim.objects import (
+    OBJECT_KINDS,
+    ObjectKind,
+    box_part,
+    cylinder_part,
+    kinds_of,
+    make_object,
+    vary_color,
+)
+from robot.sim.world_model import Body, Category, Difficulty, Part, World
+
+WALL_HEIGHT = 2.4
+WALL_THICKNESS = 0.1
+ROOM_SIZE = (5.0, 7.0)  # range of each side of the floor, metres
+CORRIDOR = 1.2  # free floor kept between furniture, and around free-standing furniture
+WALL_GAP = 0.02  # furniture backed onto a wall stands this far from it
+START_CLEARANCE = 0.8  # the robot starts at least this far from everything
+STANCE_RADII = (0.65, 0.8)  # grasping stances: body centre this far from the target
+SPOT_TOP = SPOT.body_height + 0.13  # top of Spot's body: furniture parts wholly above it pass over
+DISTRACTORS = (4, 8)
+DISTRACTOR_GAP = 0.03  # least gap between two objects
+SHELF_GAP = (0.15, 0.25)  # board above a hard, under-board target: this much clear height over it
+BOARD = 0.02  # shelf board and side thickness
+_ATTEMPTS = 200
+
+
+class PlacementMode(enum.Enum):
+    """Where exactly the target goes; each placement difficulty has one or more modes."""
+
+    OPEN_TABLE = "open table"  # easy: the middle of a free-standing table, nothing within 0.3 m
+    NEAR_WALL = "near wall"  # medium: back of a table against a wall, objects 0.1-0.2 m away
+    UNDER_BOARD = "under board"  # hard: on a shelf, a board 0.15-0.25 m above it
+    LOW = "low"  # hard: on the floor by a wall or on a shelf's bottom board
+    CLUTTER = "clutter"  # hard: several objects 5-10 cm around it
+
+
+MODES: dict[Difficulty, tuple[PlacementMode, ...]] = {
+    Difficulty.EASY: (PlacementMode.OPEN_TABLE,),
+    Difficulty.MEDIUM: (PlacementMode.NEAR_WALL,),
+    Difficulty.HARD: (PlacementMode.UNDER_BOARD, PlacementMode.LOW, PlacementMode.CLUTTER),
+}
+_KEEP_OUT = {  # least gap any other object keeps from the target
+    PlacementMode.OPEN_TABLE: 0.3,
+    PlacementMode.NEAR_WALL: 0.1,
+    PlacementMode.UNDER_BOARD: 0.1,
+    PlacementMode.LOW: 0.1,
+    PlacementMode.CLUTTER: 0.05,
+}
+_NEIGHBOURS = {  # (count range, gap range) of objects placed right beside the target
+    PlacementMode.NEAR_WALL: ((1, 2), (0.1, 0.2)),
+    PlacementMode.CLUTTER: ((3, 4), (0.05, 0.1)),
+}
+
+
+class LayoutError(RuntimeError):
+    """A layout attempt ran out of room; the generator retries with the next random draws."""
+
+
+# --- planar geometry ----------------------------------------------------------------------------
+
+def convex_hull_2d(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (K, 2) of (N, 2) points."""
+    points = np.asarray(points, dtype=float)
+    return points[ConvexHull(points).vertices]
+
+
+def point_polygon_distance(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Distance (N,) of points (N, 2) to a counter-clockwise convex polygon (0 inside it)."""
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    start, end = polygon, np.roll(polygon, -1, axis=0)
+    edge = end - start
+    rel = points[:, None, :] - start[None]
+    t = np.clip(np.einsum("nkd,kd->nk", rel, edge) / np.einsum("kd,kd->k", edge, edge), 0.0, 1.0)
+    distance = np.linalg.norm(rel - t[..., None] * edge[None], axis=2).min(axis=1)
+    inside = (edge[None, :, 0] * rel[..., 1] - edge[None, :, 1] * rel[..., 0] >= 0).all(axis=1)
+    return np.where(inside, 0.0, distance)
+
+
+def polygons_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two convex polygons intersect (separating-axis test)."""
+    for polygon in (a, b):
+        edges = np.roll(polygon, -1, axis=0) - polygon
+        normals = np.column_stack([-edges[:, 1], edges[:, 0]])
+        pa, pb = a @ normals.T, b @ normals.T
+        if np.any((pa.max(axis=0) < pb.min(axis=0)) | (pb.max(axis=0) < pa.min(axis=0))):
+            return False
+    return True
+
+
+def polygon_gap(a: np.ndarray, b: np.ndarray) -> float:
+    """Least distance between two convex polygons (0 when they overlap)."""
+    if polygons_overlap(a, b):
+        return 0.0
+    return float(min(point_polygon_distance(a, b).min(), point_polygon_distance(b, a).min()))
+
+
+def rectangle(pose: np.ndarray, half_x: float, half_y: float) -> np.ndarray:
+    """The map-frame corners (4, 2), counter-clockwise, of a rectangle centred on ``pose``."""
+    corners = np.array([[-half_x, -half_y, 0], [half_x, -half_y, 0], [half_x, half_y, 0], [-half_x, half_y, 0]])
+    return transform_points(pose, corners)[:, :2]
+
+
+@dataclass(frozen=True)
+class Footprint:
+    """A vertical prism bounding something: convex polygon in map xy times a height range."""
+
+    polygon: np.ndarray  # (K, 2) counter-clockwise
+    z_range: tuple[float, float]
+
+    def gap(self, other: Footprint) -> float:
+        """Least distance between the two prisms (a lower bound on the distance of what they hold)."""
+        dz = max(0.0, other.z_range[0] - self.z_range[1], self.z_range[0] - other.z_range[1])
+        return float(np.hypot(polygon_gap(self.polygon, other.polygon), dz))
+
+
+def _vertices(parts: Sequence[Part], pose: np.ndarray) -> np.ndarray:
+    return transform_points(pose, np.concatenate([np.asarray(p.mesh.vertices) for p in parts]))
+
+
+def body_footprint(body: Body) -> Footprint:
+    """The prism around all of a body's parts at its current pose."""
+    vertices = _vertices(body.parts, body.pose)
+    return Footprint(convex_hull_2d(vertices[:, :2]), (float(vertices[:, 2].min()), float(vertices[:, 2].max())))
+
+
+def body_gap(a: Body, b: Body) -> float:
+    """Distance between two bodies' footprint prisms: how placement measures 'within x m'."""
+    return body_footprint(a).gap(body_footprint(b))
+
+
+# --- the plan builders fill in ------------------------------------------------------------------
+
+class SurfaceKind(enum.Enum):
+    TABLE = "table"
+    SHELF = "shelf"
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A rectangle objects can rest on: its frame sits at the middle of the top, z up, and its +y
+    points at the wall behind it when ``against_wall``."""
+
+    body: str
+    pose: np.ndarray  # map <- surface
+    half_size: tuple[float, float]
+    headroom: float  # free height above it (inf when open above)
+    kind: SurfaceKind
+    against_wall: bool
+
+    @property
+    def height(self) -> float:
+        return float(self.pose[2, 3])
+
+
+@dataclass
+class RoomPlan:
+    """A room under construction: furniture builders add bodies, footprints and surfaces to it."""
+
+    size: tuple[float, float]  # floor x, y extent; the floor spans [0, x] x [0, y]
+    shelf_clearance: float | None = None  # clear height one shelf level must have (under-board target)
+    bodies: dict[str, Body] = field(default_factory=dict)
+    surfaces: list[Surface] = field(default_factory=list)
+    obstacles: list[np.ndarray] = field(default_factory=list)  # furniture floor footprints (map xy)
+    _names: Counter = field(default_factory=Counter, init=False, repr=False)
+
+    def name(self, label: str) -> str:
+        """A fresh body name for ``label`` ("watering can" -> "watering_can_0", "_1", ...)."""
+        stem = label.replace(" ", "_")
+        index = self._names[stem]
+        self._names[stem] += 1
+        return f"{stem}_{index}"
+
+    def add(self, body: Body, footprint: np.ndarray | None = None, surfaces: Sequence[Surface] = ()) -> None:
+        """Add a body, the floor footprint it blocks (if it stands on the floor) and its surfaces."""
+        if body.name in self.bodies:
+            raise ValueError(f"body name {body.name!r} is already in the room")
+        self.bodies[body.name] = body
+        if footprint is not None:
+            self.obstacles.append(footprint)
+        self.surfaces.extend(surfaces)
+
+    def _clear(self, footprint: np.ndarray) -> bool:
+        return all(polygon_gap(footprint, other) >= CORRIDOR for other in self.obstacles)
+
+    def wall_spot(self, rng: np.random.Generator, half_x: float, half_y: float) -> np.ndarray | None:
+        """A floor pose for a half_x x half_y footprint backed (+y) onto a random wall, a corridor
+        away from other furniture; None when no try fits."""
+        width, depth = self.size
+        for _ in range(40):
+            wall = int(rng.integers(4))
+            normal = np.array([(0, -1), (1, 0), (0, 1), (-1, 0)][wall], dtype=float)  # out of the room
+            along = width if wall % 2 == 0 else depth
+            if along < 2 * half_x:
+                continue
+            s = rng.uniform(half_x, along - half_x)
+            offset = half_y + WALL_GAP
+            x, y = {0: (s, offset), 1: (width - offset, s), 2: (s, depth - offset), 3: (offset, s)}[wall]
+            pose = planar_pose(x, y, float(np.arctan2(normal[1], normal[0]) - np.pi / 2))
+            if self._clear(rectangle(pose, half_x, half_y)):
+                return pose
+        return None
+
+    def free_spot(self, rng: np.random.Generator, half_x: float, half_y: float) -> np.ndarray | None:
+        """A floor pose (aligned with the walls) for a free-standing footprint, a corridor away from
+        the walls and other furniture; None when no try fits."""
+        width, depth = self.size
+        for _ in range(40):
+            yaw = float(rng.choice([0.0, np.pi / 2]))
+            hx, hy = (half_x, half_y) if yaw == 0.0 else (half_y, half_x)
+            low, high = np.array([CORRIDOR + hx, CORRIDOR + hy]), np.array([width - CORRIDOR - hx, depth - CORRIDOR - hy])
+            if np.any(low > high):
+                continue
+            x, y = rng.uniform(low, high)
+            pose = planar_pose(x, y, yaw)
+            if self._clear(rectangle(pose, half_x, half_y)):
+                return pose
+        return None
+
+
+FurnitureBuilder = Callable[[RoomPlan, np.random.Generator], None]
+"""Adds one piece of furniture to a plan; raises LayoutError when a piece the room needs does not fit."""
+
+
+# --- furniture ----------------------------------------------------------------------------------
+
+_WOOD = [(0.55, 0.38, 0.22), (0.7, 0.55, 0.38), (0.35, 0.25, 0.17), (0.9, 0.88, 0.84), (0.25, 0.25, 0.27)]
+
+
+def _table(plan: RoomPlan, rng: np.random.Generator, label: str, size: tuple[float, float],
+           pose: np.ndarray | None, against_wall: bool) -> None:
+    if pose is None:
+        raise LayoutError(f"no floor space left for a {label}")
+    length, width = size
+    height, top = rng.uniform(0.72, 0.78), 0.025
+    color, leg_color = vary_color(rng, _WOOD), vary_color(rng, _WOOD)
+    parts = [box_part((length, width, top), (0, 0, height - top / 2), color, "top")]
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            parts.append(box_part((0.05, 0.05, height - top), (sx * (length / 2 - 0.05), sy * (width / 2 - 0.05),
+                                                               (height - top) / 2), leg_color, f"leg_{sx:+d}{sy:+d}"))
+    body = Body(plan.name(label), label, Category.FURNITURE, parts, pose)
+    surface = Surface(body.name, pose @ make_pose(None, (0, 0, height)), (length / 2 - 0.01, width / 2 - 0.01),
+                      np.inf, SurfaceKind.TABLE, against_wall)
+    plan.add(body, rectangle(pose, length / 2, width / 2), [surface])
+
+
+def add_open_table(plan: RoomPlan, rng: np.random.Generator) -> None:
+    """A free-standing table in the open, reachable from every side."""
+    size = (rng.uniform(1.0, 1.6), rng.uniform(0.7, 0.9))
+    _table(plan, rng, "table", size, plan.free_spot(rng, size[0] / 2, size[1] / 2), against_wall=False)
+
+
+def add_desk(plan: RoomPlan, rng: np.random.Generator) -> None:
+    """A narrow table backed onto a wall."""
+    size = (rng.uniform(1.0, 1.6), rng.uniform(0.5, 0.6))
+    _table(plan, rng, "desk", size, plan.wall_spot(rng, size[0] / 2, size[1] / 2), against_wall=True)
+
+
+def add_shelf(plan: RoomPlan, rng: np.random.Generator) -> None:
+    """An open shelf unit backed onto a wall: a base, boards near 0.35 / 0.75 / 1.15 m, sides and a back.
+
+    When the plan asks for a shelf clearance (an under-board target), the level at ~0.35 m gets it.
+    """
+    width, depth, back = rng.uniform(0.8, 1.0), rng.uniform(0.36, 0.42), 0.01
+    pose = plan.wall_spot(rng, width / 2, depth / 2)
+    if pose is None:
+        raise LayoutError("no wall space left for a shelf")
+    tops = [0.06, 0.35 + rng.uniform(-0.02, 0.02)]
+    clearance = plan.shelf_clearance if plan.shelf_clearance is not None else 0.38 + rng.uniform(-0.02, 0.02)
+    plan.shelf_clearance = None  # one shelf gets it
+    tops.append(tops[-1] + clearance + BOARD)
+    tops.append(tops[-1] + 0.38 + rng.uniform(-0.02, 0.02) + BOARD)
+    color = vary_color(rng, _WOOD)
+    inner, board_depth = width - 2 * BOARD, depth - back
+    parts = [box_part((inner, board_depth, tops[0]), (0, -back / 2, tops[0] / 2), color, "base")]
+    parts += [box_part((inner, board_depth, BOARD), (0, -back / 2, top - BOARD / 2), color, f"board_{index}")
+              for index, top in enumerate(tops[1:], start=1)]
+    for side in (-1, 1):
+        parts.append(box_part((BOARD, depth, tops[-1]), (side * (width - BOARD) / 2, 0, tops[-1] / 2), color,
+                              f"side_{side:+d}"))
+    parts.append(box_part((inner, back, tops[-1]), (0, (depth - back) / 2, tops[-1] / 2), color, "back"))
+    body = Body(plan.name("shelf"), "shelf", Category.FURNITURE, parts, pose)
+    headrooms = [above - BOARD - top for top, above in zip(tops, tops[1:])] + [np.inf]
+    surfaces = [Surface(body.name, pose @ make_pose(None, (0, -back / 2, top)),
+                        (inner / 2 - 0.01, board_depth / 2 - 0.01), headroom, SurfaceKind.SHELF, True)
+                for top, headroom in zip(tops, headrooms)]
+    plan.add(body, rectangle(pose, width / 2, depth / 2), surfaces)
+
+
+def add_floor_clutter(plan: RoomPlan, rng: np.random.Generator) -> None:
+    """Up to two bulky things (a crate, a bin) against the walls, where they fit."""
+    for _ in range(int(rng.integers(1, 3))):
+        color = vary_color(rng, [(0.6, 0.45, 0.3), (0.3, 0.3, 0.32), (0.2, 0.4, 0.6)])
+        if rng.random() < 0.5:
+            size = (rng.uniform(0.35, 0.5), rng.uniform(0.28, 0.4), rng.uniform(0.22, 0.35))
+            label, half = "crate", (size[0] / 2, size[1] / 2)
+            parts = [box_part(size, (0, 0, size[2] / 2), color, "crate")]
+        else:
+            radius, height = rng.uniform(0.13, 0.17), rng.uniform(0.3, 0.4)
+            label, half = "trash bin", (radius, radius)
+            parts = [cylinder_part(radius, height, make_pose(None, (0, 0, height / 2)), color, "bin")]
+        pose = plan.wall_spot(rng, *half)
+        if pose is not None:
+            plan.add(Body(plan.name(label), label, Category.FURNITURE, parts, pose), rectangle(pose, *half))
+
+
+FURNITURE_BUILDERS: list[FurnitureBuilder] = [add_open_table, add_desk, add_shelf, add_floor_clutter]
+"""Run in order on every room; append a builder (e.g. a cabinet with drawers) to furnish rooms with it."""
+
+
+def _structure(plan: RoomPlan, rng: np.random.Generator) -> None:
+    width, depth = plan.size
+    t, below = WALL_THICKNESS, 0.05
+    floor_color = vary_color(rng, [(0.6, 0.5, 0.4), (0.5, 0.5, 0.52), (0.75, 0.7, 0.6)])
+    wall_color = vary_color(rng, [(0.92, 0.92, 0.9), (0.88, 0.9, 0.93), (0.93, 0.9, 0.84)], 0.02)
+    slabs = {
+        "floor": ((width, depth, below), (width / 2, depth / 2, -below / 2)),
+        "wall_south": ((width + 2 * t, t, WALL_HEIGHT + below), (width / 2, -t / 2, (WALL_HEIGHT - below) / 2)),
+        "wall_north": ((width + 2 * t, t, WALL_HEIGHT + below), (width / 2, depth + t / 2, (WALL_HEIGHT - below) / 2)),
+        "wall_west": ((t, depth, WALL_HEIGHT + below), (-t / 2, depth / 2, (WALL_HEIGHT - below) / 2)),
+        "wall_east": ((t, depth, WALL_HEIGHT + below), (width + t / 2, depth / 2, (WALL_HEIGHT - below) / 2)),
+    }
+    for name, (size, centre) in slabs.items():
+        color = floor_color if name == "floor" else wall_color
+        label = "floor" if name == "floor" else "wall"
+        plan.add(Body(name, label, Category.STRUCTURE, [box_part(size, (0, 0, 0), color, label)],
+                      make_pose(None, centre)))
+
+
+# --- objects ------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class _Shape:
+    """An object instance's parts before placement, with its body-frame footprint and height."""
+
+    kind: ObjectKind
+    parts: list[Part]
+    hull: np.ndarray
+    height: float
+
+    @classmethod
+    def build(cls, kind: ObjectKind, rng: np.random.Generator) -> _Shape:
+        parts = kind.build(rng)
+        vertices = _vertices(parts, np.eye(4))
+        return cls(kind, parts, convex_hull_2d(vertices[:, :2]), float(vertices[:, 2].max()))
+
+    def local_hull(self, u: float, v: float, yaw: float) -> np.ndarray:
+        c, s = np.cos(yaw), np.sin(yaw)
+        return self.hull @ np.array([[c, s], [-s, c]]) + (u, v)
+
+
+class _Placer:
+    """Puts objects on surfaces without touching each other, honouring the target's keep-out gap."""
+
+    def __init__(self, plan: RoomPlan, rng: np.random.Generator) -> None:
+        self.plan, self.rng = plan, rng
+        self.footprints: dict[str, Footprint] = {}
+        self.keep_out: dict[str, float] = {}
+
+    def fits(self, footprint: Footprint, ignore: str | None = None) -> bool:
+        return all(
+            footprint.gap(other) >= max(DISTRACTOR_GAP, self.keep_out.get(name, 0.0))
+            for name, other in self.footprints.items() if name != ignore
+        )
+
+    def put(self, shape: _Shape, surface: Surface | None, pose: np.ndarray) -> Body:
+        """Add the object at ``pose`` resting on ``surface`` (None: the floor)."""
+        body = make_object(shape.kind, self.plan.name(shape.kind.label), pose, self.rng, parts=shape.parts)
+        body.parent = surface.body if surface is not None else "floor"
+        self.plan.add(body)
+        self.footprints[body.name] = self._footprint(shape, pose)
+        return body
+
+    @staticmethod
+    def _footprint(shape: _Shape, pose: np.ndarray) -> Footprint:
+        polygon = transform_points(pose, np.column_stack([shape.hull, np.zeros(len(shape.hull))]))[:, :2]
+        return Footprint(polygon, (float(pose[2, 3]), float(pose[2, 3]) + shape.height))
+
+    def try_on(self, shape: _Shape, surface: Surface, where: str, ignore: str | None = None) -> np.ndarray | None:
+        """A free pose on ``surface``: ``where`` is "anywhere", "centre", "back" (against its +y edge)
+        or "front" (its -y edge); None when the tries fail."""
+        if shape.height + 0.02 > surface.headroom:
+            return None
+        hx, hy = surface.half_size
+        for _ in range(30):
+            yaw = self.rng.uniform(-np.pi, np.pi)
+            hull = shape.local_hull(0.0, 0.0, yaw)
+            low, high = -np.array([hx, hy]) - hull.min(axis=0), np.array([hx, hy]) - hull.max(axis=0)
+            if np.any(low > high):
+                continue
+            u, v = self.rng.uniform(low, high)
+            if where == "centre":
+                u, v = self.rng.uniform(-0.1, 0.1, 2) * (hx, hy)
+            elif where == "back":
+                v = high[1] - self.rng.uniform(0.0, min(0.05, high[1] - low[1]))
+            elif where == "front":
+                v = low[1] + self.rng.uniform(0.0, min(0.04, high[1] - low[1]))
+            if not (low[0] <= u <= high[0] and low[1] <= v <= high[1]):
+                continue
+            pose = surface.pose @ planar_pose(u, v, yaw)
+            if self.fits(self._footprint(shape, pose), ignore):
+                return pose
+        return None
+
+    def try_beside(self, shape: _Shape, surface: Surface, anchor: str, gap: float) -> np.ndarray | None:
+        """A pose on ``surface`` whose footprint is exactly ``gap`` from the ``anchor`` object's."""
+        hx, hy = surface.half_size
+        to_surface = invert(surface.pose)
+        anchor_polygon = transform_points(
+            to_surface, np.column_stack([self.footprints[anchor].polygon, np.zeros(len(self.footprints[anchor].polygon))])
+        )[:, :2]
+        centre = anchor_polygon.mean(axis=0)
+        reach = np.linalg.norm(anchor_polygon - centre, axis=1).max() + np.linalg.norm(shape.hull, axis=1).max() + gap
+        for _ in range(30):
+            direction = np.array([np.cos(angle := self.rng.uniform(-np.pi, np.pi)), np.sin(angle)])
+            yaw = self.rng.uniform(-np.pi, np.pi)
+            low, high = 0.0, reach + 0.01
+            for _ in range(14):  # the gap grows monotonically along the ray: bisect for it
+                middle = (low + high) / 2
+                u, v = centre + middle * direction
+                if polygon_gap(shape.local_hull(u, v, yaw), anchor_polygon) < gap:
+                    low = middle
+                else:
+                    high = middle
+            u, v = centre + high * direction
+            hull = shape.local_hull(u, v, yaw)
+            if np.any(np.abs(hull) > (hx, hy)):
+                continue
+            pose = surface.pose @ planar_pose(u, v, yaw)
+            if self.fits(self._footprint(shape, pose), ignore=anchor):
+                return pose
+        return None
+
+    def try_on_floor(self, shape: _Shape) -> np.ndarray | None:
+        """A floor pose 5-25 cm from a wall and well clear (START_CLEARANCE) of the furniture."""
+        width, depth = self.plan.size
+        for _ in range(40):
+            yaw = self.rng.uniform(-np.pi, np.pi)
+            hull = shape.local_hull(0.0, 0.0, yaw)
+            x, y = self.rng.uniform((-hull.min(axis=0)), (width, depth) - hull.max(axis=0))
+            wall, offset = int(self.rng.integers(4)), self.rng.uniform(0.05, 0.25)
+            if wall == 0:
+                y = offset - hull[:, 1].min()
+            elif wall == 1:
+                x = width - offset - hull[:, 0].max()
+            elif wall == 2:
+                y = depth - offset - hull[:, 1].max()
+            else:
+                x = offset - hull[:, 0].min()
+            pose = planar_pose(x, y, yaw)
+            footprint = self._footprint(shape, pose)
+            inside = np.all(footprint.polygon >= 0.05) and np.all(footprint.polygon <= (width - 0.05, depth - 0.05))
+            if inside and self.fits(footprint) and all(
+                polygon_gap(footprint.polygon, other) >= START_CLEARANCE for other in self.plan.obstacles
+            ):
+                return pose
+        return None
+
+
+def _place_target(placer: _Placer, shape: _Shape, mode: PlacementMode) -> tuple[Body, Surface | None]:
+    plan, rng = placer.plan, placer.rng
+    tables = [s for s in plan.surfaces if s.kind is SurfaceKind.TABLE]
+    if mode is PlacementMode.OPEN_TABLE:
+        options = [(s, "centre") for s in tables if not s.against_wall]
+    elif mode is PlacementMode.NEAR_WALL:
+        options = [(s, "back") for s in tables if s.against_wall]
+    elif mode is PlacementMode.UNDER_BOARD:
+        options = [(s, "front") for s in plan.surfaces if s.kind is SurfaceKind.SHELF
+                   and SHELF_GAP[0] <= s.headroom - shape.height <= SHELF_GAP[1]]
+    elif mode is PlacementMode.LOW:
+        options = [(s, "front") for s in plan.surfaces if s.kind is SurfaceKind.SHELF and s.height <= 0.1]
+        options = options if rng.random() < 0.5 else []  # half of the low targets go on the floor
+    else:
+        options = [(s, "anywhere") for s in tables]
+    for surface, where in [options[i] for i in rng.permutation(len(options))]:
+        pose = placer.try_on(shape, surface, where)
+        if pose is not None:
+            return placer.put(shape, surface, pose), surface
+    if mode is PlacementMode.LOW:
+        pose = placer.try_on_floor(shape)
+        if pose is not None:
+            return placer.put(shape, None, pose), None
+    raise LayoutError(f"no place for a {shape.kind.label} target ({mode.value})")
+
+
+def _place_distractors(placer: _Placer, target: Body, surface: Surface | None, kinds: list[ObjectKind],
+                       mode: PlacementMode) -> None:
+    plan, rng = placer.plan, placer.rng
+    shapes = [_Shape.build(kind, rng) for kind in kinds]
+    if mode in _NEIGHBOURS:
+        (fewest, most), (near, far) = _NEIGHBOURS[mode]
+        for shape in shapes[: int(rng.integers(fewest, most + 1))]:
+            pose = placer.try_beside(shape, surface, target.name, rng.uniform(near + 0.005, far - 0.005))
+            if pose is None:
+                raise LayoutError(f"no room beside the {target.label} for a {shape.kind.label}")
+            placer.put(shape, surface, pose)
+            shapes.remove(shape)
+    surfaces = plan.surfaces
+    areas = np.array([4 * s.half_size[0] * s.half_size[1] for s in surfaces])
+    for shape in shapes:
+        for index in rng.choice(len(surfaces), size=6, p=areas / areas.sum()):
+            pose = placer.try_on(shape, surfaces[index], "anywhere")
+            if pose is not None:
+                placer.put(shape, surfaces[index], pose)
+                break
+    if len(placer.footprints) - 1 < DISTRACTORS[0]:
+        raise LayoutError("too few distractors fit")
+
+
+# --- the robot's floor space --------------------------------------------------------------------
+
+def _low_obstacles(world: World) -> list[np.ndarray]:
+    """Floor footprints of every non-structure part that reaches below Spot's back."""
+    obstacles = []
+    for body in world.bodies.values():
+        if body.category is Category.STRUCTURE:
+            continue
+        for part in body.parts:
+            vertices = _vertices([part], body.pose)
+            if vertices[:, 2].min() < SPOT_TOP:
+                obstacles.append(convex_hull_2d(vertices[:, :2]))
+    return obstacles
+
+
+def spot_stances(world: World, point: Sequence[float], radii: Sequence[float] = STANCE_RADII,
+                 directions: int = 16, clearance: float = 0.03) -> list[np.ndarray]:
+    """Body poses facing ``point`` at ``radii`` from it where Spot's footprint (plus ``clearance``)
+    stays inside the room and clear of every part that reaches below its back."""
+    point = np.asarray(point, dtype=float)
+    half = np.array([SPOT.body_length / 2 + clearance, SPOT.body_width / 2 + clearance])
+    low, high = world.bounds[0, :2], world.bounds[1, :2]
+    obstacles = [(polygon, polygon.mean(axis=0), np.linalg.norm(polygon - polygon.mean(axis=0), axis=1).max())
+                 for polygon in _low_obstacles(world)]
+    stances = []
+    for radius in radii:
+        for angle in np.linspace(-np.pi, np.pi, directions, endpoint=False):
+            xy = point[:2] + radius * np.array([np.cos(angle), np.sin(angle)])
+            pose = planar_pose(xy[0], xy[1], angle + np.pi, SPOT.body_height)
+            footprint = rectangle(pose, *half)
+            if np.any(footprint < low) or np.any(footprint > high):
+                continue
+            if not any(np.linalg.norm(centre - xy) < reach + np.linalg.norm(half) and polygons_overlap(footprint, polygon)
+                       for polygon, centre, reach in obstacles):
+                stances.append(pose)
+    return stances
+
+
+def _start_pose(world: World, rng: np.random.Generator) -> np.ndarray:
+    low, high = world.bounds[0, :2], world.bounds[1, :2]
+    xs, ys = np.meshgrid(np.arange(low[0] + START_CLEARANCE, high[0] - START_CLEARANCE, 0.1),
+                         np.arange(low[1] + START_CLEARANCE, high[1] - START_CLEARANCE, 0.1))
+    candidates = np.column_stack([xs.ravel(), ys.ravel()])
+    for body in world.bodies.values():
+        if body.category is not Category.STRUCTURE:
+            polygon = body_footprint(body).polygon
+            near = np.all((candidates > polygon.min(axis=0) - START_CLEARANCE)
+                          & (candidates < polygon.max(axis=0) + START_CLEARANCE), axis=1)
+            near[near] = point_polygon_distance(candidates[near], polygon) < START_CLEARANCE
+            candidates = candidates[~near]
+    if len(candidates) == 0:
+        raise LayoutError("no free floor for the robot to start on")
+    x, y = candidates[int(rng.integers(len(candidates)))]
+    return planar_pose(x, y, rng.uniform(-np.pi, np.pi), SPOT.body_height)
+
+
+# --- the request --------------------------------------------------------------------------------
+
+def _difficulty(value: Difficulty | str | None, name: str) -> Difficulty | None:
+    if value is None or isinstance(value, Difficulty):
+        return value
+    try:
+        return Difficulty(value)
+    except ValueError:
+        raise ValueError(f"{name} must be one of {[d.value for d in Difficulty]} or None, got {value!r}") from None
+
+
+def _resolve(seed: int, target_label: str | None, object_difficulty: Difficulty | None,
+             placement: Difficulty | None) -> tuple[ObjectKind, Difficulty]:
+    """The target kind and placement difficulty, drawing those not given from the seed."""
+    rng = np.random.default_rng([seed, 0])
+    if target_label is not None:
+        if target_label not in OBJECT_KINDS:
+            raise ValueError(f"unknown target_label {target_label!r}; known labels: {sorted(OBJECT_KINDS)}")
+        kind = OBJECT_KINDS[target_label]
+        if object_difficulty is not None and object_difficulty is not kind.difficulty:
+            raise ValueError(f"target_label {target_label!r} is a {kind.difficulty.value} object, "
+                             f"but object_difficulty {object_difficulty.value!r} was asked for")
+    else:
+        kinds = kinds_of(object_difficulty or list(Difficulty)[int(rng.integers(3))])
+        kind = kinds[int(rng.integers(len(kinds)))]
+    return kind, placement or list(Difficulty)[int(rng.integers(3))]
+
+
+def generate_room(seed: int, *, target_label: str | None = None, object_difficulty: Difficulty | str | None = None,
+                  placement: Difficulty | str | None = None) -> World:
+    """A furnished room with a target object of the asked kind / difficulty at the asked placement
+    difficulty (each drawn from ``seed`` when not given), distractors, and a free start pose."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    seed = int(seed)
+    kind, placement = _resolve(seed, target_label, _difficulty(object_difficulty, "object_difficulty"),
+                               _difficulty(placement, "placement"))
+    rng = np.random.default_rng([seed, 1])
+    for _ in range(_ATTEMPTS):
+        try:
+            world = _build(rng, seed, kind, placement)
+        except LayoutError:
+            continue
+        world.recipe = {"seed": seed, "target_label": kind.label, "object_difficulty": kind.difficulty.value,
+                        "placement": placement.value}
+        return world
+    raise RuntimeError(f"could not lay out room {seed} with a {kind.label} at {placement.value} placement")
+
+
+def _build(rng: np.random.Generator, seed: int, kind: ObjectKind, placement: Difficulty) -> World:
+    mode = MODES[placement][int(rng.integers(len(MODES[placement])))]
+    target_shape = _Shape.build(kind, rng)
+    plan = RoomPlan(size=tuple(float(s) for s in rng.uniform(*ROOM_SIZE, size=2)))
+    if mode is PlacementMode.UNDER_BOARD:
+        plan.shelf_clearance = target_shape.height + rng.uniform(SHELF_GAP[0] + 0.01, SHELF_GAP[1] - 0.01)
+    _structure(plan, rng)
+    for builder in FURNITURE_BUILDERS:
+        builder(plan, rng)
+    placer = _Placer(plan, rng)
+    target, surface = _place_target(placer, target_shape, mode)
+    target.placement_difficulty = placement
+    target.properties["placement_mode"] = mode.value
+    placer.keep_out[target.name] = _KEEP_OUT[mode]
+    others = [k for k in OBJECT_KINDS.values() if k is not kind]
+    count = int(rng.integers(DISTRACTORS[0], min(DISTRACTORS[1], len(others)) + 1))
+    _place_distractors(placer, target, surface, [others[i] for i in rng.permutation(len(others))[:count]], mode)
+    width, depth = plan.size
+    world = World(bodies=plan.bodies, bounds=np.array([[0.0, 0.0, 0.0], [width, depth, WALL_HEIGHT]]),
+                  start_pose=np.eye(4), seed=seed, target=target.name)
+    if not spot_stances(world, target.pose[:3, 3]):
+        raise LayoutError(f"Spot cannot stand within reach of the {target.label}")
+    world.start_pose = _start_pose(world, rng)
+    return world
+
+
+# --- queries ------------------------------------------------------------------------------------
+
+_LABELS = re.compile(
+    r"\b(" + "|".join(re.escape(label).replace(r"\ ", r"\s+") for label in sorted(OBJECT_KINDS, key=len, reverse=True))
+    + r")(?:e?s)?\b",
+    re.IGNORECASE,
+)
+_MODAL_FOLLOWERS = {"you", "i", "we", "it", "he", "she", "they", "the", "a", "an", "someone", "spot"}
+
+
+def kind_for_query(text: str) -> str | None:
+    """The known object kind a query names ("the red watering can" -> "watering can"), or None.
+
+    The head noun wins: a label directly followed by another one is a modifier ("shoe box" -> "box"),
+    and "can" followed by a pronoun or article is the verb ("can you bring the mug" -> "mug").
+    """
+    if not isinstance(text, str):
+        raise ValueError(f"query must be a string, got {type(text).__name__}")
+    matches = list(_LABELS.finditer(text))
+    for match, after in zip(matches, matches[1:] + [None]):
+        label = " ".join(match.group(1).lower().split())
+        rest = text[match.end():].split()
+        if label == "can" and rest and rest[0].lower().strip(",.?!") in _MODAL_FOLLOWERS:
+            continue
+        if after is not None and not text[match.end():after.start()].strip():
+            continue
+        return label
+    return None

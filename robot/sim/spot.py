@@ -1,0 +1,313 @@
+"""A simulated Spot with arm in a simulated world: the :class:`robot.interface.Robot` of the simulator.
+
+The robot believes it is in a map frame that differs from the true world by a small seeded
+SE(2) localisation error: every pose it reports or accepts is in that believed frame, and is
+executed in the true world through the offset. Motion happens only when ``clock`` advances.
+Ground truth for scoring is exposed under ``true_*`` names and :meth:`holding_body`.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import threading
+from typing import Callable, Sequence
+
+import numpy as np
+
+from perception.geometry import invert, planar_pose
+from robot.interface import (
+    GRIPPER_MAX_OPENING,
+    CommandHandle,
+    CommandStatus,
+    ImpedanceCommand,
+    RgbdCapture,
+    RobotError,
+    RobotState,
+)
+from robot.sim.clock import SimClock
+from robot.sim.motions import (
+    HAND_SPEED,
+    HAND_TURN_SPEED,
+    MIN_ARM_DURATION,
+    POSITION_CONTROL,
+    ArmMotion,
+    Compliance,
+    GripperMotion,
+    Motion,
+    SimCommand,
+    TimedPath,
+    WalkMotion,
+    segment_times,
+)
+from robot.sim.render import HandCameraRenderer, hand_camera_pose
+from robot.sim.spot_model import STOWED_HAND_IN_BODY, reach_error
+from robot.sim.spot_physics import SpotPhysics
+from robot.sim.world_model import World
+
+STOW_DURATION = 1.5  # s
+CONNECTION_LOST = "connection lost"
+_RESOURCES = ("body", "arm", "gripper")  # one running command each; a new one supersedes it
+
+
+def _as_pose(value, what: str) -> np.ndarray:
+    """``value`` as a finite rigid 4x4 transform, or ValueError naming ``what``."""
+    pose = np.asarray(value, dtype=float)
+    if pose.shape != (4, 4):
+        raise ValueError(f"{what} must be a 4x4 pose, got shape {pose.shape}")
+    if not np.all(np.isfinite(pose)):
+        raise ValueError(f"{what} must be finite, got NaN or inf")
+    rotation = pose[:3, :3]
+    if not np.allclose(pose[3], [0.0, 0.0, 0.0, 1.0]) or not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-4):
+        raise ValueError(f"{what} must be a rigid transform (orthonormal rotation, last row 0 0 0 1)")
+    if np.linalg.det(rotation) < 0:
+        raise ValueError(f"{what} must be a proper rotation (determinant +1)")
+    return pose
+
+
+def _as_poses(values: Sequence[np.ndarray], what: str) -> list[np.ndarray]:
+    poses = [_as_pose(value, f"{what}[{i}]") for i, value in enumerate(values)]
+    if not poses:
+        raise ValueError(f"{what} must hold at least one pose, got none")
+    return poses
+
+
+def _as_vector(values, length: int, what: str) -> np.ndarray:
+    vector = np.asarray(values, dtype=float)
+    if vector.shape != (length,) or not np.all(np.isfinite(vector)) or np.any(vector < 0):
+        raise ValueError(f"{what} must be {length} finite numbers >= 0, got {values!r}")
+    return vector
+
+
+def _positive(value, what: str) -> float:
+    if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{what} must be a finite number > 0, got {value!r}")
+    return float(value)
+
+
+class SimSpot:
+    """A kinematic Spot with arm in ``world`` (simulated): walks, reaches, grasps, renders its hand camera.
+
+    ``seed`` drives the localisation error (``localisation_error`` = std of translation in
+    metres and heading in radians, applied around the start pose), the sensor noise
+    (``depth_noise`` switches depth noise and random dropouts) and grasp slips.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        *,
+        seed: int,
+        localisation_error: tuple[float, float] = (0.03, 0.02),
+        depth_noise: bool = True,
+        start_pose: np.ndarray | None = None,
+    ) -> None:
+        start = _as_pose(world.start_pose if start_pose is None else start_pose, "start_pose")
+        translation_std, heading_std = (float(v) for v in localisation_error)
+        if not (translation_std >= 0 and heading_std >= 0):
+            raise ValueError(f"localisation_error must be two stds >= 0, got {localisation_error!r}")
+        localisation_rng, self._sensor_rng, slip_rng = (
+            np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3)
+        )
+        dx, dy = localisation_rng.normal(0.0, translation_std, 2)
+        error = planar_pose(dx, dy, localisation_rng.normal(0.0, heading_std))
+        self._true_from_believed = start @ error @ invert(start)
+        self._believed_from_true = invert(self._true_from_believed)
+
+        self.clock = SimClock()
+        self.clock.subscribe(self._step)
+        self._physics = SpotPhysics(world, start, slip_rng)
+        self._renderer = HandCameraRenderer(self._physics.raycaster, depth_noise=depth_noise)
+        self._commands: dict[str, SimCommand] = {}  # resource -> its running command
+        self._estopped = False
+        self._has_lease = True
+        self._connected = True
+        self._faults: list[str] = []
+        self._lock = threading.RLock()
+
+    # --- Robot protocol -------------------------------------------------------------------
+
+    def state(self) -> RobotState:
+        with self._lock:
+            physics = self._physics
+            faults = tuple(self._faults) + (() if self._connected else (CONNECTION_LOST,))
+            return RobotState(
+                time=self.clock.now(),
+                body_pose=self._believed_from_true @ physics.body_pose,
+                hand_pose=self._believed_from_true @ physics.hand_pose,
+                gripper_opening=physics.opening,
+                holding=physics.grip is not None,
+                estopped=self._estopped,
+                has_lease=self._has_lease,
+                faults=faults,
+                arm_stowed=physics.arm_stowed,
+            )
+
+    def walk(self, waypoints: Sequence[np.ndarray]) -> CommandHandle:
+        goals = [self._true_from_believed @ pose for pose in _as_poses(waypoints, "waypoints")]
+        return self._start("walk", "body", lambda: WalkMotion(self._physics, goals, self._where))
+
+    def move_hand(self, poses: Sequence[np.ndarray], duration: float | None = None) -> CommandHandle:
+        targets = [self._true_from_believed @ pose for pose in _as_poses(poses, "poses")]
+        if duration is not None:
+            duration = _positive(duration, "duration")
+
+        def motion() -> Motion | str:
+            knots = [self._physics.hand_pose, *targets]
+            for i, target in enumerate(targets):
+                error = reach_error(self._physics.body_pose, target)
+                if error is not None:
+                    return f"{error} (poses[{i}])"
+            times = segment_times(knots, HAND_SPEED, HAND_TURN_SPEED)
+            total = duration if duration is not None else max(MIN_ARM_DURATION, times[-1])
+            times = times * (total / times[-1]) if times[-1] > 0 else np.linspace(0.0, total, len(knots))
+            return ArmMotion(self._physics, TimedPath(knots, times), POSITION_CONTROL, lambda: np.eye(4))
+
+        return self._start("move_hand", "arm", motion)
+
+    def set_gripper(self, opening: float) -> CommandHandle:
+        if not (isinstance(opening, numbers.Real) and 0.0 <= opening <= GRIPPER_MAX_OPENING):
+            raise ValueError(f"gripper opening must be in 0..{GRIPPER_MAX_OPENING} m, got {opening!r}")
+        return self._start("set_gripper", "gripper", lambda: GripperMotion(self._physics, float(opening)))
+
+    def stow_arm(self) -> CommandHandle:
+        def motion() -> Motion:
+            physics = self._physics
+            knots = [physics.hand_in_body.copy(), STOWED_HAND_IN_BODY]
+            path = TimedPath(knots, [0.0, STOW_DURATION])
+            return ArmMotion(physics, path, POSITION_CONTROL, lambda: physics.body_pose, check_collisions=False, stows=True)
+
+        return self._start("stow_arm", "arm", motion)
+
+    def impedance(self, command: ImpedanceCommand) -> CommandHandle:
+        targets = [self._true_from_believed @ p for p in _as_poses(command.trajectory, "command.trajectory")]
+        stiffness = _as_vector(command.stiffness, 6, "command.stiffness")
+        _as_vector(command.damping, 6, "command.damping")
+        duration = _positive(command.duration, "command.duration")
+        max_force = _positive(command.max_force, "command.max_force")
+        compliance = Compliance(targets[0][:3, :3].copy(), stiffness[:3], max_force, yields_on_contact=True)
+
+        def motion() -> Motion:
+            knots = [self._physics.hand_pose, *targets]
+            times = np.linspace(0.0, duration, len(knots))
+            return ArmMotion(self._physics, TimedPath(knots, times), compliance, lambda: np.eye(4))
+
+        return self._start("impedance", "arm", motion)
+
+    def capture_hand(self) -> RgbdCapture:
+        with self._lock:
+            if not self._connected:
+                raise RobotError(f"capture_hand: {CONNECTION_LOST}")
+            camera = hand_camera_pose(self._physics.hand_pose)
+            color, depth = self._renderer.render(camera, self._sensor_rng)
+            return RgbdCapture(
+                color=color,
+                depth=depth,
+                intrinsics=self._renderer.intrinsics,
+                camera_pose=self._believed_from_true @ camera,
+                time=self.clock.now(),
+                simulated=True,
+            )
+
+    def stop(self) -> None:
+        with self._lock:
+            self._end_all(CommandStatus.CANCELLED, "stopped")
+
+    # --- faults on demand -----------------------------------------------------------------
+
+    def trigger_estop(self) -> None:
+        """Press the e-stop: every motion stops (FAILED) and new commands fail until released."""
+        with self._lock:
+            self._estopped = True
+            self._end_all(CommandStatus.FAILED, "e-stopped")
+
+    def release_estop(self) -> None:
+        """Release the e-stop so the robot accepts commands again."""
+        with self._lock:
+            self._estopped = False
+
+    def revoke_lease(self) -> None:
+        """Lose the lease: motions stop (FAILED) and new commands fail."""
+        with self._lock:
+            self._has_lease = False
+            self._end_all(CommandStatus.FAILED, "lease revoked")
+
+    def inject_fault(self, text: str) -> None:
+        """Report a robot fault (as Spot's system faults): shown in ``state().faults``."""
+        with self._lock:
+            self._faults.append(str(text))
+
+    def drop_connection(self) -> None:
+        """Lose the connection: running and new commands fail with "connection lost"."""
+        with self._lock:
+            self._connected = False
+            self._end_all(CommandStatus.FAILED, CONNECTION_LOST)
+
+    # --- ground truth for scoring ---------------------------------------------------------
+
+    @property
+    def true_world(self) -> World:
+        """The true world (ground truth: for scoring only, never for perception)."""
+        return self._physics.world
+
+    @property
+    def true_from_believed(self) -> np.ndarray:
+        """The localisation error: true map <- believed map (ground truth)."""
+        return self._true_from_believed.copy()
+
+    def true_body_pose(self) -> np.ndarray:
+        """The body's pose in the true world (ground truth)."""
+        return self._physics.body_pose.copy()
+
+    def true_hand_pose(self) -> np.ndarray:
+        """The hand's pose in the true world (ground truth)."""
+        return self._physics.hand_pose.copy()
+
+    def holding_body(self) -> str | None:
+        """Name of the body the fingers grip (ground truth), or None."""
+        return self._physics.gripped
+
+    # --- internals ------------------------------------------------------------------------
+
+    def _where(self, true_pose: np.ndarray) -> str:
+        believed = self._believed_from_true @ true_pose
+        return f"({believed[0, 3]:.2f}, {believed[1, 3]:.2f})"
+
+    def _refusal(self) -> str | None:
+        if not self._connected:
+            return CONNECTION_LOST
+        if self._estopped:
+            return "robot is e-stopped"
+        if not self._has_lease:
+            return "no lease"
+        return None
+
+    def _start(self, name: str, resource: str, make_motion: Callable[[], Motion | str]) -> CommandHandle:
+        with self._lock:
+            refusal = self._refusal()
+            if refusal is not None:
+                return SimCommand.refused(name, refusal)
+            previous = self._commands.pop(resource, None)
+            if previous is not None:
+                previous.finish(CommandStatus.CANCELLED, f"superseded by {name}")
+            motion = make_motion()
+            if isinstance(motion, str):
+                return SimCommand.refused(name, motion)
+            command = SimCommand(name, motion)
+            self._commands[resource] = command
+            return command
+
+    def _end_all(self, status: CommandStatus, message: str) -> None:
+        for command in self._commands.values():
+            command.finish(status, message)
+        self._commands.clear()
+
+    def _step(self, dt: float) -> None:
+        with self._lock:
+            for resource in _RESOURCES:  # the body moves first, then the arm follows it
+                command = self._commands.get(resource)
+                if command is None:
+                    continue
+                command.step(dt)
+                if command.poll().status.done:
+                    del self._commands[resource]

@@ -1,0 +1,99 @@
+"""The simulated Spot's true state in the world and the physical rules that change it.
+
+Everything here is in the true world frame (ground truth); the robot's believed map frame
+is applied by :mod:`robot.sim.spot`. Motions call these primitives in small steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from perception.geometry import invert
+from robot.sim.body_meshes import BodyMeshes
+from robot.sim.collision import WorldCollider
+from robot.sim.grasp_physics import GraspOutcome, Grip, RigidGrip, close_gripper, drop_to_support, grip_for
+from robot.sim.raycast import WorldRaycaster
+from robot.sim.spot_model import GRIPPER, STOWED_HAND_IN_BODY, footprint_box
+from robot.sim.world_model import World
+
+
+class SpotPhysics:
+    """True body pose, hand, gripper and grip of a simulated Spot standing in ``world``."""
+
+    def __init__(self, world: World, body_pose: np.ndarray, slip_rng: np.random.Generator) -> None:
+        self.world = world
+        self.meshes = BodyMeshes(world)
+        self.collider = WorldCollider(self.meshes)
+        self.raycaster = WorldRaycaster(self.meshes)
+        self.body_pose = np.asarray(body_pose, dtype=float).copy()
+        self.hand_in_body = STOWED_HAND_IN_BODY.copy()
+        self.opening = 0.0
+        self.grip: Grip | None = None
+        self.arm_stowed = True
+        self._slip_rng = slip_rng
+
+    @property
+    def hand_pose(self) -> np.ndarray:
+        """map <- hand (true frame)."""
+        return self.body_pose @ self.hand_in_body
+
+    @property
+    def gripped(self) -> str | None:
+        """Name of the body in the fingers, or None."""
+        return self.grip.body if self.grip is not None else None
+
+    def _excluded(self) -> tuple[str, ...]:
+        return (self.grip.body,) if self.grip is not None else ()
+
+    def body_blocker(self, body_pose: np.ndarray) -> str | None:
+        """The body Spot's footprint would penetrate at ``body_pose``, or None."""
+        return self.collider.first_penetrated([footprint_box(body_pose)], self._excluded())
+
+    def hand_blocker(self, hand_pose: np.ndarray) -> str | None:
+        """The body the gripper (at its current opening) would penetrate at ``hand_pose``, or None."""
+        return self.collider.first_penetrated(GRIPPER.boxes(hand_pose, self.opening), self._excluded())
+
+    def move_body(self, body_pose: np.ndarray) -> str | None:
+        """Put the body at ``body_pose``, carrying the hand along; return what blocks it instead."""
+        blocker = self.body_blocker(body_pose)
+        if blocker is not None:
+            return blocker
+        hand = body_pose @ self.hand_in_body
+        if self.grip is not None:
+            allowed = self._follow(hand)
+            if allowed is not None and not np.allclose(allowed, hand, atol=1e-9):
+                return self.grip.body
+        self.body_pose = np.asarray(body_pose, dtype=float).copy()
+        return None
+
+    def place_hand(self, hand_pose: np.ndarray) -> np.ndarray:
+        """Move the hand towards ``hand_pose`` as far as the grip lets it; return where it is."""
+        achieved = hand_pose
+        if self.grip is not None:
+            allowed = self._follow(hand_pose)
+            achieved = hand_pose if allowed is None else allowed
+        self.hand_in_body = invert(self.body_pose) @ achieved
+        return achieved
+
+    def _follow(self, hand_pose: np.ndarray) -> np.ndarray | None:
+        allowed = self.grip.follow(self.world, hand_pose)
+        if allowed is None:  # slipped out of the fingers
+            self.release()
+            self.opening = 0.0
+        return allowed
+
+    def evaluate_close(self, target_opening: float) -> GraspOutcome:
+        """What closing from the current opening to ``target_opening`` would grip, here and now."""
+        return close_gripper(self.world, self.raycaster, self.hand_pose, self.opening, target_opening)
+
+    def attach(self, outcome: GraspOutcome) -> None:
+        """Grip ``outcome.body`` where it is now (objects leave their support and move with the hand)."""
+        self.grip = grip_for(self.world, self.meshes, outcome, self.hand_pose, self._slip_rng)
+        if isinstance(self.grip, RigidGrip):
+            self.world.bodies[outcome.body].parent = None
+
+    def release(self) -> None:
+        """Let go of what the fingers hold; a free object falls onto the surface below it."""
+        grip, self.grip = self.grip, None
+        if isinstance(grip, RigidGrip):
+            drop_to_support(self.world, self.meshes, self.raycaster, grip.body)

@@ -1,0 +1,171 @@
+"""Localize, estimate grasps, plan body pose, navigate and load scan, as leaves: they read their
+inputs from the blackboard, run the algorithm in a worker, write their outputs, and fail clearly."""
+
+import numpy as np
+import py_trees
+import pytest
+from py_trees.common import Status
+
+from behaviours import keys
+from behaviours.estimate_grasps import EstimateGrasps
+from behaviours.load_scan import LoadScan
+from behaviours.localize import LocalizeObject
+from behaviours.navigate import Navigate
+from behaviours.plan_body_pose import PlanBodyPose
+from tests.fakes import FakeRobot, resources_for, tick_until_done
+from perception.body_planning import ObstacleMap
+from perception.geometry import frame_from_x_axis, planar_pose
+from perception.grasps import Grasps
+from perception.query import QueryMatch
+from perception.scan import Scan
+from tests.perception.planning_scene import table_room
+
+board = py_trees.blackboard.Blackboard
+
+
+class WordEncoder:
+    """A tiny deterministic text encoder: one dimension per known word."""
+
+    name, dim = "words", 4
+    words = ("mug", "table", "lamp", "shoe")
+
+    def encode(self, texts):
+        out = np.array([[float(w in t) for w in self.words] for t in texts], dtype=np.float32) + 1e-3
+        return out / np.linalg.norm(out, axis=1, keepdims=True)
+
+
+@pytest.fixture
+def room():
+    rng = np.random.default_rng(0)
+    room = table_room(rng)
+    masks = np.zeros((len(room.points), 2), dtype=bool)
+    masks[:, 0] = room.target_mask
+    masks[:, 1] = ~room.target_mask & (room.points[:, 2] > 0.3)
+    features = WordEncoder().encode(["mug", "table"])
+    scan = Scan("synthetic", room.points, np.full_like(room.points, 0.5), masks, features,
+                {"query_template": "{}", "text_encoder": "words"})
+    board.set(keys.SCAN, scan)
+    return room, scan
+
+
+def target_of(room, scan):
+    indices = np.flatnonzero(room.target_mask)
+    return QueryMatch("mug", 0, 1.0, indices, scan.points[indices], scan.points[indices].mean(axis=0), ((0, 1.0),))
+
+
+def test_localize_finds_the_queried_mask(room):
+    board.set(keys.QUERY, "mug")
+    leaf = LocalizeObject()
+    assert tick_until_done(leaf, resources_for(FakeRobot(), text_encoder=WordEncoder())) == Status.SUCCESS
+    target = board.get(keys.TARGET)
+    assert target.mask_index == 0
+    assert np.allclose(target.centroid, room[0].centroid)
+
+
+def test_localize_with_no_match_lists_the_candidates(room):
+    board.set(keys.QUERY, "lamp")
+    leaf = LocalizeObject(threshold=0.9)
+    assert tick_until_done(leaf, resources_for(FakeRobot(), text_encoder=WordEncoder())) == Status.FAILURE
+    assert "lamp" in leaf.feedback_message and "mask" in leaf.feedback_message
+
+
+@pytest.mark.parametrize("query", ["", "   "])
+def test_localize_refuses_an_empty_query(room, query):
+    board.set(keys.QUERY, query)
+    leaf = LocalizeObject()
+    assert tick_until_done(leaf, resources_for(FakeRobot(), text_encoder=WordEncoder())) == Status.FAILURE
+    assert "empty" in leaf.feedback_message
+
+
+class FixedEstimator:
+    """A grasp estimator that returns the grasps it was given and remembers its inputs."""
+
+    def __init__(self, grasps):
+        self.grasps, self.calls = grasps, []
+
+    def estimate(self, object_points, scene_points, **_):
+        self.calls.append((len(object_points), len(scene_points)))
+        return self.grasps
+
+
+def top_down_grasps(centroid):
+    poses = np.stack([np.eye(4), np.eye(4)])
+    poses[0, :3, :3] = frame_from_x_axis([0.0, 0.0, -1.0], up=[1.0, 0.0, 0.0])  # from above
+    poses[1, :3, :3] = frame_from_x_axis([0.0, 1.0, 0.0])  # from the -y side
+    poses[:, :3, 3] = centroid
+    return Grasps.from_poses(poses, scores=np.array([0.9, 0.6]), widths=np.array([0.1, 0.1]))
+
+
+def test_estimate_grasps_passes_the_object_and_the_scene_without_it(room):
+    room_scene, scan = room
+    board.set(keys.TARGET, target_of(room_scene, scan))
+    estimator = FixedEstimator(top_down_grasps(room_scene.centroid))
+    assert tick_until_done(EstimateGrasps(), resources_for(FakeRobot(), grasp_estimator=estimator)) == Status.SUCCESS
+    assert len(board.get(keys.GRASPS)) == 2
+    object_count, scene_count = estimator.calls[0]
+    assert object_count == room_scene.target_mask.sum()
+    assert scene_count == len(scan.points) - object_count
+
+
+def test_estimate_grasps_fails_when_none_is_feasible(room):
+    room_scene, scan = room
+    board.set(keys.TARGET, target_of(room_scene, scan))
+    leaf = EstimateGrasps()
+    assert tick_until_done(leaf, resources_for(FakeRobot(), grasp_estimator=FixedEstimator(Grasps.empty()))) == Status.FAILURE
+    assert "no feasible grasp" in leaf.feedback_message
+
+
+def test_plan_body_pose_ranks_pairs_with_the_joint_optimisation(room):
+    room_scene, scan = room
+    board.set(keys.TARGET, target_of(room_scene, scan))
+    board.set(keys.GRASPS, top_down_grasps(room_scene.centroid))
+    assert tick_until_done(PlanBodyPose(), resources_for(FakeRobot())) == Status.SUCCESS
+    plan = board.get(keys.PLAN)
+    candidates = board.get(keys.BODY_CANDIDATES)
+    assert plan.scores.shape == (len(candidates), 2)
+    choice = plan.next_choice()
+    assert choice is not None and np.isfinite(choice.score)
+    # the target sits near the table's -y edge: the robot stands on that side
+    assert choice.body_pose[1, 3] < room_scene.centroid[1]
+
+
+def test_navigate_walks_a_planned_path_ending_at_the_goal(room):
+    room_scene, scan = room
+    board.set(keys.OBSTACLES, ObstacleMap.from_scan(scan.points))
+    goal = planar_pose(3.5, 5.0, -np.pi / 2, z=0.52)
+    board.set(keys.BODY_GOAL, goal)
+    robot = FakeRobot()
+    robot.state_now = robot.state_now.__class__(**{**robot.state_now.__dict__,
+                                                   "body_pose": planar_pose(3.5, 1.5, 0.0, z=0.52)})
+    assert tick_until_done(Navigate(), resources_for(robot)) == Status.SUCCESS
+    waypoints = robot.calls[0][1][0]
+    assert np.allclose(waypoints[-1], goal)
+    assert len(waypoints) >= 2  # around the table, not through it
+
+
+def test_navigate_fails_when_the_walk_is_blocked(room):
+    room_scene, scan = room
+    board.set(keys.OBSTACLES, ObstacleMap.from_scan(scan.points))
+    board.set(keys.BODY_GOAL, planar_pose(1.5, 1.5, 0.0, z=0.52))
+    robot = FakeRobot(failures={"walk": "blocked by chair_1 at (1.2, 1.4)"})
+    robot.state_now = robot.state_now.__class__(**{**robot.state_now.__dict__,
+                                                   "body_pose": planar_pose(1.0, 1.0, 0.0, z=0.52)})
+    leaf = Navigate()
+    assert tick_until_done(leaf, resources_for(robot)) == Status.FAILURE
+    assert "blocked by chair_1" in leaf.feedback_message
+
+
+@pytest.mark.parametrize("folder, message", [(None, "no scan folder"), ("/nonexistent/scan", "nonexistent")])
+def test_load_scan_fails_clearly_on_a_missing_scan(folder, message):
+    board.set(keys.SCAN_FOLDER, folder)
+    leaf = LoadScan()
+    assert tick_until_done(leaf, resources_for(FakeRobot())) == Status.FAILURE
+    assert message in leaf.feedback_message
+
+
+def test_load_scan_fails_clearly_on_a_corrupt_scan(tmp_path):
+    (tmp_path / "scene.ply").write_bytes(b"ply\nformat binary_little_endian 1.0\ngarbage")
+    board.set(keys.SCAN_FOLDER, tmp_path)
+    leaf = LoadScan()
+    assert tick_until_done(leaf, resources_for(FakeRobot())) == Status.FAILURE
+    assert "scene.ply" in leaf.feedback_message

@@ -1,0 +1,176 @@
+"""Body-pose planning on synthetic rooms whose answers are known."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from perception.body_planning import FOOTPRINT_BAND, NoBodyPoseError, ObstacleMap, plan_body_poses
+from perception.joint_optimisation import JointWeights
+from robot.interface import SPOT
+from tests.perception.planning_scene import (
+    box_points,
+    cube_points,
+    room_points,
+    scene,
+    table_points,
+    table_room,
+)
+
+
+@pytest.fixture(scope="module")
+def room():
+    return table_room(np.random.default_rng(1))
+
+
+@pytest.fixture(scope="module")
+def room_map(room):
+    return ObstacleMap.from_scan(room.points, room.target_mask)
+
+
+def ring_angle(candidate, centroid) -> float:
+    offset = candidate.pose[:2, 3] - centroid[:2]
+    return float(np.arctan2(offset[1], offset[0]))
+
+
+def closest_to_angle(candidates, centroid, angle: float):
+    return min(candidates, key=lambda c: abs(np.angle(np.exp(1j * (ring_angle(c, centroid) - angle)))))
+
+
+def band_obstacles(scene_, floor: float) -> np.ndarray:
+    rest = scene_.points[~scene_.target_mask]
+    return rest[(rest[:, 2] >= floor + FOOTPRINT_BAND[0]) & (rest[:, 2] <= floor + FOOTPRINT_BAND[1])]
+
+
+@pytest.mark.parametrize("radii, per_ring", [((0.65, 0.8), 16), ((1.75, 2.0, 2.25), 64)])
+def test_candidates_lie_on_the_rings_at_body_height_facing_the_target(room, room_map, radii, per_ring):
+    candidates = plan_body_poses(room.target_points, room_map, radii=radii, per_ring=per_ring, include_invalid=True)
+
+    assert len(candidates) == len(radii) * per_ring
+    centroid = room.centroid
+    for candidate in candidates:
+        offset = centroid[:2] - candidate.pose[:2, 3]
+        assert np.linalg.norm(offset) == pytest.approx(candidate.radius)
+        assert candidate.radius in radii
+        assert candidate.pose[2, 3] == pytest.approx(room_map.floor_height + SPOT.body_height)
+        np.testing.assert_allclose(candidate.pose[:3, 2], [0, 0, 1], atol=1e-12)  # gravity aligned
+        np.testing.assert_allclose(candidate.pose[:2, 0], offset / np.linalg.norm(offset), atol=1e-12)
+    for radius in radii:
+        assert sum(c.radius == radius for c in candidates) == per_ring
+
+
+def test_valid_candidates_keep_the_footprint_clear_of_table_and_walls(room, room_map):
+    candidates = plan_body_poses(room.target_points, room_map, include_invalid=True)
+    obstacles = band_obstacles(room, room_map.floor_height)
+
+    valid = [c for c in candidates if c.valid]
+    assert valid, "the cube sits at the table's edge: the body fits in front of it"
+    for candidate in candidates:
+        local = (obstacles[:, :2] - candidate.pose[:2, 3]) @ candidate.pose[:2, :2]
+        inside = (np.abs(local[:, 0]) <= SPOT.body_length / 2) & (np.abs(local[:, 1]) <= SPOT.body_width / 2)
+        if candidate.valid:
+            assert not inside.any()
+        elif inside.any():
+            assert not candidate.collision_free
+    # The far side of the table (+y) puts the body on top of the table.
+    far_side = closest_to_angle(candidates, room.centroid, np.pi / 2)
+    assert not far_side.collision_free and "footprint in collision" in far_side.reason
+    # The near side (-y) is where the valid poses are.
+    assert all(ring_angle(c, room.centroid) < 0 for c in valid)
+
+
+def test_candidates_beyond_the_scan_are_out_of_bounds():
+    rng = np.random.default_rng(2)
+    target = cube_points((3.5, 0.9, 0.05), 0.1, 0.01, rng)  # on the floor, 0.9 m from the y = 0 wall
+    floor_scene = scene([room_points(spacing=0.05, rng=rng)], target)
+    obstacles = ObstacleMap.from_scan(floor_scene.points, floor_scene.target_mask)
+
+    candidates = plan_body_poses(floor_scene.target_points, obstacles, include_invalid=True)
+
+    towards_wall = closest_to_angle(candidates, floor_scene.centroid, -np.pi / 2)
+    assert towards_wall.pose[1, 3] < 0.9 - 0.6
+    assert not towards_wall.in_bounds and "outside the scan bounds" in towards_wall.reason
+    away = closest_to_angle(candidates, floor_scene.centroid, np.pi / 2)
+    assert away.valid
+    smaller = np.array([[0.0, 0.0], [7.0, 2.0]])  # bounds given explicitly: the +y side is now outside
+    restricted = plan_body_poses(floor_scene.target_points, obstacles, bounds=smaller, include_invalid=True)
+    assert not closest_to_angle(restricted, floor_scene.centroid, np.pi / 2).in_bounds
+
+
+def test_a_screen_between_candidate_and_target_blocks_the_line_of_sight():
+    rng = np.random.default_rng(3)
+    target = cube_points((3.5, 3.5, 0.05), 0.1, 0.01, rng)
+    screen = box_points((3.5 - 0.15, 3.3, 0.0), (3.5 - 0.13, 3.7, 0.5), 0.02, rng)  # just in front, on -x
+    room = room_points(spacing=0.05, rng=rng)
+    with_screen, without = scene([room, screen], target), scene([room], target)
+
+    def candidate_at(scene_, angle):
+        obstacles = ObstacleMap.from_scan(scene_.points, scene_.target_mask)
+        candidates = plan_body_poses(scene_.target_points, obstacles, radii=(0.8,), include_invalid=True)
+        return closest_to_angle(candidates, scene_.centroid, angle)
+
+    behind_screen = candidate_at(with_screen, np.pi)
+    assert behind_screen.in_bounds and behind_screen.collision_free  # the screen is outside the footprint
+    assert not behind_screen.line_of_sight and behind_screen.reason == "no line of sight to the target"
+    assert candidate_at(with_screen, 0.0).valid
+    assert candidate_at(without, np.pi).valid
+
+
+def test_scores_follow_the_paper_formula_and_come_best_first(room, room_map):
+    candidates = plan_body_poses(room.target_points, room_map, include_invalid=True)
+    obstacles = band_obstacles(room, room_map.floor_height)
+
+    for candidate in candidates:
+        position = candidate.pose[:3, 3]
+        nearest = np.linalg.norm(obstacles[:, :2] - position[:2], axis=1).min()
+        assert candidate.d_obstacles == pytest.approx(nearest)
+        assert candidate.d_item == pytest.approx(np.linalg.norm(position - room.centroid))
+        assert candidate.score == pytest.approx(candidate.d_obstacles - 0.5 * candidate.d_item)
+    valid_scores = [c.score for c in candidates if c.valid]
+    assert valid_scores == sorted(valid_scores, reverse=True)
+    assert [c.valid for c in candidates] == sorted((c.valid for c in candidates), reverse=True)
+
+    heavier = plan_body_poses(room.target_points, room_map, weights=JointWeights(lambda_item=2.0))
+    assert all(c.score == pytest.approx(c.d_obstacles - 2.0 * c.d_item) for c in heavier)
+    assert all(c.valid for c in plan_body_poses(room.target_points, room_map))
+
+
+def test_no_valid_pose_raises_and_counts_the_failed_checks():
+    rng = np.random.default_rng(4)
+    table = table_points((2.5, 2.5), (4.5, 4.5), 0.02, rng)  # a 2 x 2 m table, the cube in its middle
+    target = cube_points((3.5, 3.5, 0.77), 0.1, 0.01, rng)
+    big_table = scene([room_points(spacing=0.05, rng=rng), table], target)
+    obstacles = ObstacleMap.from_scan(big_table.points, big_table.target_mask)
+
+    with pytest.raises(NoBodyPoseError, match="32 footprint in collision") as raised:
+        plan_body_poses(big_table.target_points, obstacles)
+
+    assert raised.value.failures["collision_free"] == 32
+    assert set(raised.value.failures) == {"in_bounds", "collision_free", "line_of_sight"}
+    assert len(raised.value.candidates) == 32 and not any(c.valid for c in raised.value.candidates)
+    assert isinstance(raised.value, ValueError)
+
+
+def test_obstacle_map_drops_the_target_and_keeps_only_the_band_for_the_footprint(room, room_map):
+    assert room_map.floor_height == pytest.approx(np.percentile(room.points[:, 2], 1.0))
+    assert room_map.sight_tree.n == int((~room.target_mask).sum())
+    expected = band_obstacles(room, room_map.floor_height)
+    assert len(room_map.footprint_points) == len(expected)  # floor points and the cube are not in it
+    np.testing.assert_allclose(room_map.bounds, [room.points[:, :2].min(0), room.points[:, :2].max(0)])
+    by_index = ObstacleMap.from_scan(room.points, np.flatnonzero(room.target_mask), floor_height=0.0)
+    assert by_index.sight_tree.n == room_map.sight_tree.n and by_index.floor_height == 0.0
+
+
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (lambda r, m: ObstacleMap.from_scan(r.points, r.target_mask[:-1]), "exclude mask must have shape"),
+        (lambda r, m: ObstacleMap.from_scan(r.points[:, :2]), r"points must be a non-empty \(N, 3\)"),
+        (lambda r, m: plan_body_poses(np.zeros((0, 3)), m), "target_points must be a non-empty"),
+        (lambda r, m: plan_body_poses(r.target_points, m, radii=(-1.0,)), "radii must be"),
+        (lambda r, m: plan_body_poses(r.target_points, m, bounds=np.zeros((2, 2))), "bounds must be"),
+    ],
+)
+def test_bad_input_is_named(room, room_map, call, message):
+    with pytest.raises(ValueError, match=message):
+        call(room, room_map)

@@ -1,0 +1,134 @@
+"""The paper's joint optimisation of body pose and grasp, on hand-computed cases."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from perception.geometry import planar_pose
+from perception.joint_optimisation import JointWeights, ScoredPair, best_pairs, joint_scores
+
+TARGET = np.array([0.0, 0.0, 0.8])
+# Body 0 stands 0.8 m on -x facing +x, body 1 stands 0.8 m on -y facing +y.
+BODIES = np.stack([planar_pose(-0.8, 0.0, 0.0, 0.52), planar_pose(0.0, -0.8, np.pi / 2, 0.52)])
+BODY_SCORES = np.array([0.3, 0.1])
+
+
+def scores_for(approach, positions=None, grasp_scores=None, **kwargs):
+    approach = np.asarray(approach, dtype=float)
+    positions = np.repeat(TARGET[None], len(approach), axis=0) if positions is None else positions
+    grasp_scores = np.full(len(approach), 0.5) if grasp_scores is None else grasp_scores
+    return joint_scores(grasp_scores, approach, positions, BODIES, BODY_SCORES, TARGET, **kwargs)
+
+
+def test_paper_weights_are_the_defaults():
+    assert JointWeights() == JointWeights(lambda_body=0.01, lambda_align=0.02, lambda_item=0.5, temperature=1.0)
+
+
+def test_two_bodies_two_grasps_match_the_hand_computed_scores():
+    # Grasp 0 approaches along +x (body 0's line of sight), grasp 1 along +y (body 1's).
+    scores = scores_for([[1, 0, 0], [0, 1, 0]], grasp_scores=np.array([0.9, 0.8]))
+
+    # s = s_grasp + 0.01 * s_body + 0.02 * tanh(cos): tanh(1) = 0.7615942, tanh(0) = 0.
+    np.testing.assert_allclose(scores, [[0.9 + 0.003 + 0.0152319, 0.8 + 0.003],
+                                        [0.9 + 0.001, 0.8 + 0.001 + 0.0152319]], atol=1e-7)
+
+
+def test_weights_and_temperature_enter_as_in_the_formula():
+    weights = JointWeights(lambda_body=1.0, lambda_align=0.5, temperature=2.0)
+    scores = scores_for([[1, 0, 0]], grasp_scores=np.array([0.9]), weights=weights)
+
+    np.testing.assert_allclose(scores[:, 0], [0.9 + 0.3 + 0.5 * np.tanh(2.0), 0.9 + 0.1], atol=1e-12)
+
+
+def test_a_grasp_out_of_the_arms_reach_is_infeasible():
+    positions = np.array([[0.6, 0.0, 0.8]])  # 1.11 m from body 0's shoulder, 0.79 m from body 1's
+    scores = scores_for([[0, 1, 0]], positions=positions)
+
+    assert scores[0, 0] == -np.inf
+    assert np.isfinite(scores[1, 0])
+    assert np.isfinite(scores_for([[0, 1, 0]], positions=positions, reach=1.2)[0, 0])
+
+
+def test_a_grasp_approaching_from_behind_the_robot_is_infeasible():
+    slightly_back = [-0.05, 1.0, 0.0]  # cos -0.05 with body 0's view: within the 0.1 tolerance
+    clearly_back = [-0.3, 1.0, 0.0]
+    scores = scores_for([[-1, 0, 0], slightly_back, clearly_back])
+
+    assert scores[0, 0] == -np.inf and np.isfinite(scores[1, 0])  # body 1 sees grasp 0 from the side
+    assert np.isfinite(scores[0, 1])
+    assert scores[0, 2] == -np.inf
+    assert np.isfinite(scores_for([clearly_back], behind_tolerance=0.5)[0, 0])
+
+
+def test_alignment_prefers_a_grasp_along_the_robot_to_target_line():
+    diagonal = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+    top_down = [0.0, 0.0, -1.0]
+    scores = scores_for([[1, 0, 0], diagonal, [0, 1, 0], top_down])
+
+    assert scores[0, 0] > scores[0, 1] > scores[0, 2]
+    assert scores[0, 2] == pytest.approx(scores[0, 3])  # perpendicular and top-down are both neutral
+    # For a grasp along +x, the body looking along +x wins even against its lower body score...
+    assert best_pairs(scores[:, :1])[0][:2] == (0, 0)
+    # ...and for a grasp along +y the body looking along +y wins despite it.
+    assert best_pairs(scores[:, 2:3])[0][:2] == (1, 0)
+
+
+def test_best_pairs_ranks_feasible_pairs_and_skips_the_excluded():
+    scores = np.array([[0.5, -np.inf, 0.9], [0.7, 0.2, -np.inf]])
+
+    ranked = best_pairs(scores)
+    assert ranked == [(0, 2, 0.9), (1, 0, 0.7), (0, 0, 0.5), (1, 1, 0.2)]
+    assert isinstance(ranked[0], ScoredPair) and ranked[0].body == 0 and ranked[0].grasp == 2
+    assert best_pairs(scores, exclude={(0, 2)})[0] == (1, 0, 0.7)
+    body_failed = np.zeros_like(scores, dtype=bool)
+    body_failed[1] = True  # navigation to body pose 1 failed: drop all its pairs
+    assert [p[:2] for p in best_pairs(scores, exclude=body_failed)] == [(0, 2), (0, 0)]
+    assert best_pairs(scores, limit=2) == ranked[:2]
+    assert best_pairs(np.full((2, 2), -np.inf)) == []
+
+
+def test_the_vectorised_grid_matches_the_formula_pair_by_pair():
+    rng = np.random.default_rng(5)
+    angles = rng.uniform(0, 2 * np.pi, 32)
+    bodies = np.stack([planar_pose(0.8 * np.cos(a), 0.8 * np.sin(a), a + np.pi, 0.52) for a in angles])
+    approach = rng.normal(size=(100, 3))
+    positions = TARGET + rng.normal(scale=0.3, size=(100, 3))
+    grasp_scores, body_scores = rng.uniform(size=100), rng.uniform(size=32)
+
+    scores = joint_scores(grasp_scores, approach, positions, bodies, body_scores, TARGET)
+
+    assert scores.shape == (32, 100)
+    for b in range(32):
+        robot_to_target = (TARGET - bodies[b, :3, 3]) * [1, 1, 0]
+        shoulder = (bodies[b] @ [0.29, 0.0, 0.19, 1.0])[:3]
+        for k in range(100):
+            cos = robot_to_target @ approach[k] / np.linalg.norm(robot_to_target) / np.linalg.norm(approach[k])
+            feasible = np.linalg.norm(shoulder - positions[k]) <= 0.98 and cos >= -0.1
+            expected = grasp_scores[k] + 0.01 * body_scores[b] + 0.02 * np.tanh(cos) if feasible else -np.inf
+            assert scores[b, k] == pytest.approx(expected)
+    assert 0 < np.isinf(scores).sum() < scores.size  # both kinds occur in this draw
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"grasp_approach": np.ones((3, 2))}, r"grasp_approach must have shape \(2, 3\)"),
+        ({"grasp_positions": np.ones((1, 3))}, r"grasp_positions must have shape \(2, 3\)"),
+        ({"body_scores": np.ones(3)}, r"body_scores must have shape \(2,\)"),
+        ({"grasp_scores": np.array([np.nan, 1.0])}, "grasp_scores must be finite"),
+        ({"grasp_approach": np.zeros((2, 3))}, "non-zero direction"),
+    ],
+)
+def test_bad_input_is_named(kwargs, message):
+    arguments = {"grasp_scores": np.ones(2), "grasp_approach": np.eye(3)[:2], "grasp_positions": np.zeros((2, 3)),
+                 "body_poses": BODIES, "body_scores": BODY_SCORES, "target": TARGET} | kwargs
+    with pytest.raises(ValueError, match=message):
+        joint_scores(**arguments)
+
+
+def test_bad_exclusions_are_named():
+    with pytest.raises(ValueError, match="exclude mask must have the scores' shape"):
+        best_pairs(np.zeros((2, 2)), exclude=np.zeros((3, 2), dtype=bool))
+    with pytest.raises(ValueError, match="outside the scores' shape"):
+        best_pairs(np.zeros((2, 2)), exclude=[(2, 0)])

@@ -1,0 +1,152 @@
+"""The 2D path planner on synthetic rooms: around furniture, through doorways, never into walls."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from perception.body_planning import ObstacleMap, plan_body_poses
+from perception.geometry import planar_pose, yaw_of
+from perception.path_planning import CLEARANCE_HORIZON, NoPathError, OccupancyGrid, plan_path
+from robot.interface import SPOT
+from tests.perception.planning_scene import box_points, room_points, scene, table_room
+
+HALF_WIDTH = SPOT.body_width / 2
+START = planar_pose(3.5, 1.5, 0.3, 0.52)
+BEHIND_TABLE = planar_pose(3.5, 5.0, -np.pi / 2, 0.52)  # the table spans x 2.9-4.1, y 3.1-3.9
+
+
+@pytest.fixture(scope="module")
+def room():
+    return table_room(np.random.default_rng(6))
+
+
+@pytest.fixture(scope="module")
+def room_map(room):
+    return ObstacleMap.from_scan(room.points, room.target_mask)
+
+
+def walled_room(walls: list[tuple[tuple, tuple]]) -> ObstacleMap:
+    """The empty 7 x 7 m room with extra 1 m high walls given as (lo, hi) boxes."""
+    rng = np.random.default_rng(7)
+    parts = [room_points(spacing=0.05, rng=rng)] + [box_points(lo, hi, 0.03, rng) for lo, hi in walls]
+    built = scene(parts, np.array([[6.5, 6.5, 0.05]]))
+    return ObstacleMap.from_scan(built.points, built.target_mask)
+
+
+def route(start: np.ndarray, waypoints: list[np.ndarray], step: float = 0.01) -> np.ndarray:
+    """Points every ``step`` along the straight segments start -> waypoints."""
+    corners = np.stack([start[:2, 3]] + [w[:2, 3] for w in waypoints])
+    pieces = [a + np.linspace(0, 1, max(2, int(np.linalg.norm(b - a) / step)))[:, None] * (b - a)
+              for a, b in zip(corners[:-1], corners[1:])]
+    return np.concatenate(pieces)
+
+
+def test_the_path_walks_around_the_table_and_ends_exactly_at_the_goal(room_map):
+    waypoints = plan_path(START, BEHIND_TABLE, room_map)
+
+    assert len(waypoints) >= 2 and np.array_equal(waypoints[-1], BEHIND_TABLE)
+    along = route(START, waypoints)
+    clearance = cKDTree(room_map.footprint_points).query(along)[0]
+    assert clearance.min() >= HALF_WIDTH + 0.1 - 0.05  # the preferred margin, up to the grid's cell
+    length = np.linalg.norm(np.diff(along, axis=0), axis=1).sum()
+    assert 3.5 < length < 5.5  # straight through would be 3.5 m; around a corner of the table ~4.4 m
+    assert len(waypoints) <= 4  # shortcut to a few straight segments
+
+
+def test_the_obstacle_map_of_body_planning_leads_to_the_best_body_pose(room, room_map):
+    best = plan_body_poses(room.target_points, room_map)[0]  # in front of the table's -y edge
+    far_side = planar_pose(3.5, 5.5, 0.0, 0.52)
+
+    waypoints = plan_path(far_side, best.pose, room_map)
+
+    assert np.array_equal(waypoints[-1], best.pose)
+    assert cKDTree(room_map.footprint_points).query(route(far_side, waypoints))[0].min() >= HALF_WIDTH
+
+
+def test_intermediate_waypoints_head_along_the_path(room_map):
+    waypoints = plan_path(START, BEHIND_TABLE, room_map)
+
+    previous = START[:2, 3]
+    for waypoint in waypoints[:-1]:
+        step = waypoint[:2, 3] - previous
+        assert yaw_of(waypoint) == pytest.approx(np.arctan2(step[1], step[0]))
+        np.testing.assert_allclose(waypoint[:3, 2], [0, 0, 1], atol=1e-12)
+        assert waypoint[2, 3] == BEHIND_TABLE[2, 3]
+        previous = waypoint[:2, 3]
+
+
+def test_a_free_straight_line_is_a_single_waypoint(room_map):
+    goal = planar_pose(1.5, 5.5, 0.0, 0.52)
+    waypoints = plan_path(planar_pose(1.5, 1.5, 0.0, 0.52), goal, room_map)
+
+    assert len(waypoints) == 1 and np.array_equal(waypoints[0], goal)
+
+
+def test_the_path_takes_a_doorway_wide_enough_for_the_body():
+    # A wall across the room at y = 3.5 with a 0.9 m doorway at x 5.0-5.9.
+    door = walled_room([((0.0, 3.45, 0.0), (5.0, 3.55, 1.0)), ((5.9, 3.45, 0.0), (7.0, 3.55, 1.0))])
+    waypoints = plan_path(planar_pose(1.0, 1.0, 0.0, 0.52), planar_pose(1.0, 6.0, 0.0, 0.52), door)
+
+    along = route(planar_pose(1.0, 1.0, 0.0, 0.52), waypoints)
+    crossing = along[np.argmin(np.abs(along[:, 1] - 3.5))]
+    assert 5.0 + HALF_WIDTH <= crossing[0] <= 5.9 - HALF_WIDTH
+    assert cKDTree(door.footprint_points).query(along)[0].min() >= HALF_WIDTH - 0.01
+
+
+def test_a_doorway_narrower_than_the_body_blocks_the_way():
+    door = walled_room([((0.0, 3.45, 0.0), (5.0, 3.55, 1.0)), ((5.4, 3.45, 0.0), (7.0, 3.55, 1.0))])
+
+    with pytest.raises(NoPathError, match="cut off from the start"):
+        plan_path(planar_pose(1.0, 1.0, 0.0, 0.52), planar_pose(1.0, 6.0, 0.0, 0.52), door)
+
+
+def test_a_walled_in_goal_fails_clearly():
+    pen = walled_room([((4.0, 4.0, 0.0), (6.0, 4.05, 1.0)), ((4.0, 5.95, 0.0), (6.0, 6.0, 1.0)),
+                       ((4.0, 4.0, 0.0), (4.05, 6.0, 1.0)), ((5.95, 4.0, 0.0), (6.0, 6.0, 1.0))])
+
+    with pytest.raises(NoPathError, match=r"no path from \[1.0, 1.0\] to \[5.0, 5.0\]: the goal is cut off"):
+        plan_path(planar_pose(1.0, 1.0, 0.0, 0.52), planar_pose(5.0, 5.0, 0.0, 0.52), pen)
+
+
+@pytest.mark.parametrize(
+    "start, goal, message",
+    [
+        ((3.5, 1.5), (3.5, 3.5), r"goal pose at \[3.5, 3.5\] is 0.\d\d m from the nearest obstacle"),
+        ((3.5, 0.1), (3.5, 5.0), r"start pose at \[3.5, 0.1\] is 0.\d\d m from the nearest obstacle"),
+        ((9.0, 1.5), (3.5, 5.0), "start pose at .* lies outside the scanned area"),
+    ],
+)
+def test_ends_in_collision_or_off_the_scan_are_rejected(room_map, start, goal, message):
+    with pytest.raises(NoPathError, match=message):
+        plan_path(planar_pose(*start, 0.0, 0.52), planar_pose(*goal, 0.0, 0.52), room_map)
+
+
+def test_grid_clearance_is_the_distance_to_the_nearest_obstacle_or_the_scan_edge(room_map):
+    grid = OccupancyGrid.from_obstacles(room_map, resolution=0.1)
+    rng = np.random.default_rng(8)
+
+    cells = np.column_stack([rng.integers(0, n, 50) for n in grid.shape])
+    centres = grid.centres(cells)
+    to_points = np.linalg.norm(room_map.footprint_points[None] - centres[:, None], axis=2).min(axis=1)
+    to_edge = np.minimum(centres - room_map.bounds[0], room_map.bounds[1] - centres).min(axis=1)
+    expected = np.minimum(np.minimum(to_points, to_edge), CLEARANCE_HORIZON)
+    np.testing.assert_allclose(grid.clearance[cells[:, 0], cells[:, 1]], expected, atol=1e-9)
+    assert grid.clearance_at(np.array([[-1.0, 3.0]]))[0] == 0.0  # off the grid
+
+
+def test_a_prebuilt_grid_gives_the_same_path(room_map):
+    grid = OccupancyGrid.from_obstacles(room_map, resolution=0.05)
+
+    from_grid = plan_path(START, BEHIND_TABLE, grid)
+    from_map = plan_path(START, BEHIND_TABLE, room_map)
+
+    assert len(from_grid) == len(from_map)
+    for a, b in zip(from_grid, from_map):
+        np.testing.assert_allclose(a, b)
+
+
+def test_bad_poses_are_named(room_map):
+    with pytest.raises(ValueError, match="goal_pose must be a finite 4x4 pose"):
+        plan_path(START, np.eye(3), room_map)
