@@ -19,3 +19,16 @@ class BlackboardFlagIsFalse(py_trees.behaviour.Behaviour):
         flag = self.board.get(self.key) if self.board.exists(self.key) else False
         self.feedback_message = f"{self.key} is {bool(flag)}"
         return Status.FAILURE if flag else Status.SUCCESS
+
+
+class Skip(py_trees.behaviour.Behaviour):
+    """Always SUCCESS, saying what was skipped: the last child of a Selector whose other
+    children may fail without failing the mission (a view that cannot be reached, say)."""
+
+    def __init__(self, name: str, *, note: str):
+        super().__init__(name=name)
+        self.note = note
+
+    def update(self) -> Status:
+        self.feedback_message = self.note
+        return Status.SUCCESS

@@ -16,3 +16,16 @@ BODY_CANDIDATES = "/fetch/body_candidates"  # list[BodyCandidate], best first
 PLAN = "/fetch/plan"  # behaviours.fetch_plan.FetchPlan: ranked (body pose, grasp) pairs + used ones
 CHOICE = "/fetch/choice"  # behaviours.fetch_plan.Choice: the pair being tried now
 BODY_GOAL = "/fetch/body_goal"  # 4x4: where the robot walks next
+
+CABINETS = "/search/cabinets"  # list[QueryMatch]: every cabinet found in the scan
+CABINET = "/search/cabinet"  # QueryMatch: the cabinet being looked at
+VIEWS = "/search/views"  # list[4x4]: body poses to look at the cabinet from
+VIEW = "/search/view"  # 4x4: the view being visited
+SIGHTINGS = "/search/sightings"  # list[DrawerEstimate]: drawers seen from the views, unfused
+DRAWERS = "/search/drawers"  # list[DrawerEstimate]: fused drawers of every cabinet seen so far
+DRAWER = "/search/drawer"  # DrawerEstimate: the drawer being opened (refined in place)
+DRAWER_STAND = "/search/drawer_stand"  # 4x4: where to stand to open the drawer
+OPENING = "/search/opening"  # float: how far the current drawer was pulled open (m), 0 if closed
+FINDING = "/search/finding"  # behaviours.search_result.Finding of the current drawer, if any
+FOUND = "/search/found"  # Finding: where the object is (set once, stops the search)
+SEARCH_LOG = "/search/log"  # list[str]: what happened at each drawer, for the result

@@ -61,6 +61,17 @@ class Carry(Skill):
         self.feedback_message = "object stowed for carrying"
 
 
+class StowArm(Skill):
+    """Fold the arm (whatever the gripper holds stays held)."""
+
+    def __init__(self, name: str = "stow arm"):
+        super().__init__(name)
+
+    def steps(self):
+        yield self.robot.stow_arm()
+        self.feedback_message = "arm stowed"
+
+
 class Release(Skill):
     """Put the object down in front of the robot, open the gripper and stow the arm."""
 

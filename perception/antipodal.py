@@ -15,6 +15,7 @@ from scipy.spatial import cKDTree
 
 from perception.grasps import (
     Grasps,
+    check_colors,
     check_points,
     filter_grasps,
     scene_around_object,
@@ -23,7 +24,7 @@ from perception.grasps import (
 from robot.interface import GRIPPER_MAX_OPENING
 
 FINGER_LEFT, FINGER_RIGHT, PALM, CLOSING = range(4)
-"""Indices of :meth:`GripperModel.boxes`."""
+"""The order of the boxes in :meth:`GripperModel.box_table` and :meth:`GripperModel.boxes`."""
 
 SCORE_WEIGHTS = {"antipodality": 0.4, "centrality": 0.2, "support": 0.25, "width_margin": 0.15}
 """How the sampler's score in (0, 1] weighs its four terms (each in [0, 1])."""
@@ -34,7 +35,8 @@ _MIN_VIEW_ANGLE_SINE = 0.5
 
 @dataclass(frozen=True)
 class GripperModel:
-    """Spot's parallel-jaw gripper as boxes in the grasp frame (metres).
+    """Spot's gripper modelled as a parallel jaw of boxes in the grasp frame (metres; the
+    defaults approximate Spot's fingers and wrist).
 
     The fingertips sit ``depth`` ahead of the grasp centre along the approach (x); the fingers
     reach ``finger_depth`` back from there, the palm sits behind them. The closing axis is y.
@@ -54,6 +56,10 @@ class GripperModel:
             value = getattr(self, item.name)
             if not value > 0:
                 raise ValueError(f"GripperModel.{item.name}: expected a positive length, got {value}")
+
+    def opening(self, contact_distances) -> np.ndarray:
+        """How wide to open for contacts this far apart: the clearance each side, at most fully open."""
+        return np.minimum(np.asarray(contact_distances, dtype=float) + 2 * self.clearance, self.max_width)
 
     def box_table(self) -> tuple[np.ndarray, np.ndarray]:
         """The boxes at depth 0 as (constant, factor), each (4, 2, 3): corner = constant +
@@ -108,7 +114,7 @@ class _Candidates:
     view: np.ndarray
 
 
-@dataclass
+@dataclass(frozen=True)
 class AntipodalSampler:
     """Antipodal grasp sampling with collision checks (a :class:`GraspEstimator`).
 
@@ -121,24 +127,25 @@ class AntipodalSampler:
     num_samples: int = 400  # contact seeds drawn on the object
     grasps_per_view: int = 16
     top_n: int = 32
-    depths: tuple[float, ...] = (0.01, 0.02, 0.03, 0.04)  # fingertip beyond the contacts, tried deepest first
+    depths: tuple[float, ...] = (0.01, 0.02, 0.03, 0.04)  # fingertips beyond the contacts: the deepest free one wins
     normal_neighbours: int = 16
     contact_tolerance: float = 0.004  # object points this close to a finger's contact plane are contacts
     approach_jitter: float = np.radians(10.0)
     batch_per_view: int = 32
+    patience: int = 2  # a view gives up after this many batches in a row without a grasp
     seed: int = 0
 
     def __post_init__(self) -> None:
         if not self.friction > 0:
             raise ValueError(f"friction: expected a positive coefficient, got {self.friction}")
-        for name in ("num_views", "num_samples", "grasps_per_view", "top_n", "batch_per_view"):
+        for name in ("num_views", "num_samples", "grasps_per_view", "top_n", "batch_per_view", "patience"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: expected at least 1, got {getattr(self, name)}")
         if self.normal_neighbours < 3:
             raise ValueError(f"normal_neighbours: expected at least 3, got {self.normal_neighbours}")
         if not self.depths or not all(0 <= d <= self.gripper.finger_depth for d in self.depths):
             raise ValueError(f"depths: expected values in [0, {self.gripper.finger_depth}], got {self.depths}")
-        self.depths = tuple(sorted(self.depths))
+        object.__setattr__(self, "depths", tuple(sorted(self.depths)))
 
     def estimate(
         self, object_points: np.ndarray, scene_points: np.ndarray, *, object_colors: np.ndarray | None = None
@@ -146,10 +153,12 @@ class AntipodalSampler:
         """Grasps on ``object_points`` that keep the gripper out of ``scene_points``, best first.
 
         ``scene_points`` may be the whole scan (the object's own points are recognised and
-        dropped) or the scan without the object. Colours are not used by this sampler.
+        dropped) or the scan without the object. Colours are checked but not used by this sampler.
         """
         points = check_points("object_points", object_points, min_count=self.normal_neighbours)
         scene = check_points("scene_points", scene_points)
+        if object_colors is not None:
+            check_colors(object_colors, len(points))
         rng = np.random.default_rng(self.seed)
         tree = cKDTree(points)
         normals, density = _normals(points, tree, self.normal_neighbours)
@@ -161,15 +170,17 @@ class AntipodalSampler:
         centroid = points.mean(axis=0)
         spread = float(np.sqrt(np.mean(np.sum((points - centroid) ** 2, axis=1))))
         candidates = self._candidates(pairs, rng)
-        prior = (
-            SCORE_WEIGHTS["antipodality"] * pairs.quality
-            + SCORE_WEIGHTS["width_margin"] * (1.0 - pairs.distances / self.gripper.max_width)
-        )[candidates.pair]
-        chosen = []
+        score = _Score(self.gripper.max_width, centroid, spread)
+        prior = score(pairs.quality, pairs.centres, 1.0, pairs.distances)[candidates.pair]
+        # the object reaching further behind the contacts than the fingers are long usually means
+        # the palm would hit it: such candidates go last
+        behind = _extent_behind(points, pairs.centres[candidates.pair], candidates.rotations[:, :, 0])
+        reachable = behind <= self.gripper.finger_depth - self.depths[0]
+        ordered = []
         for view in range(self.num_views):
             in_view = np.flatnonzero(candidates.view == view)
-            chosen.append(in_view[np.argsort(-prior[in_view], kind="stable")])
-        grasps = self._evaluate_views(chosen, candidates, pairs, checker, centroid, spread)
+            ordered.append(in_view[np.lexsort((-prior[in_view], ~reachable[in_view]))])
+        grasps = self._evaluate_views(ordered, candidates, pairs, checker, score)
         return filter_grasps(grasps, points, max_point_distance=self.gripper.max_width / 2, top_n=self.top_n)
 
     def _contact_pairs(
@@ -228,15 +239,16 @@ class AntipodalSampler:
         candidates: _Candidates,
         pairs: _Pairs,
         checker: _CollisionChecker,
-        centroid: np.ndarray,
-        spread: float,
+        score: _Score,
     ) -> Grasps:
         """Check each view's candidates in order of promise, a batch at a time, until the view has
-        ``grasps_per_view`` collision-free grasps or a batch brings none; score them; return the union."""
+        ``grasps_per_view`` collision-free grasps or runs out of patience; return each view's best."""
         cursor = np.zeros(len(ordered), dtype=int)
         found = np.zeros(len(ordered), dtype=int)
-        active = np.array([len(order) > 0 for order in ordered])
-        groups = []
+        fruitless = np.zeros(len(ordered), dtype=int)
+        sizes = np.array([len(order) for order in ordered])
+        active = sizes > 0
+        groups, views = [], []
         while np.any(active):
             index = np.concatenate(
                 [ordered[view][cursor[view] : cursor[view] + self.batch_per_view] for view in np.flatnonzero(active)]
@@ -244,36 +256,51 @@ class AntipodalSampler:
             cursor[active] += self.batch_per_view
             pair = candidates.pair[index]
             result = checker.check(pairs.centres[pair], candidates.rotations[index], pairs.distances[pair])
-            valid = result.valid
-            gained = np.bincount(candidates.view[index][valid], minlength=len(ordered))
+            gained = np.bincount(candidates.view[index][result.valid], minlength=len(ordered))
             found += gained
-            exhausted = cursor >= np.array([len(order) for order in ordered])
-            active &= (found < self.grasps_per_view) & ~exhausted & (gained > 0)  # a fruitless view gives up
-            if not np.any(valid):
-                continue
-            rotations = candidates.rotations[index][valid]
-            centres = pairs.centres[pair][valid] + rotations[:, :, 0] * result.shift[valid, None]
-            offset = np.linalg.norm(centres - centroid, axis=1) / max(spread, 1e-6)
-            widths = np.minimum(pairs.distances[pair][valid] + 2 * self.gripper.clearance, self.gripper.max_width)
-            scores = (
-                SCORE_WEIGHTS["antipodality"] * pairs.quality[pair][valid]
-                + SCORE_WEIGHTS["centrality"] * np.exp(-0.5 * offset**2)
-                + SCORE_WEIGHTS["support"] * result.support[valid]
-                + SCORE_WEIGHTS["width_margin"] * (1.0 - pairs.distances[pair][valid] / self.gripper.max_width)
-            )
-            poses = np.repeat(np.eye(4)[None], len(centres), axis=0)
-            poses[:, :3, :3] = rotations
-            poses[:, :3, 3] = centres
+            fruitless = np.where(gained > 0, 0, fruitless + active)
+            active &= (found < self.grasps_per_view) & (cursor < sizes) & (fruitless < self.patience)
+            index, pair = index[result.valid], pair[result.valid]
+            rotations = candidates.rotations[index]
+            centres = pairs.centres[pair] + rotations[:, :, 0] * result.shift[result.valid, None]
+            poses = np.repeat(np.eye(4)[None], len(index), axis=0)
+            poses[:, :3, :3], poses[:, :3, 3] = rotations, centres
             groups.append(
                 Grasps.from_poses(
                     poses,
-                    scores,
-                    widths,
+                    score(pairs.quality[pair], centres, result.support[result.valid], pairs.distances[pair]),
+                    self.gripper.opening(pairs.distances[pair]),
                     heights=self.gripper.finger_width,
-                    depths=result.depth[valid] - result.shift[valid],
+                    depths=(result.depth - result.shift)[result.valid],
                 )
             )
-        return Grasps.concatenate(groups)
+            views.append(candidates.view[index])
+        if not groups:
+            return Grasps.empty()
+        grasps, views = Grasps.concatenate(groups), np.concatenate(views)
+        best = [np.flatnonzero(views == view) for view in range(len(ordered))]
+        best = [view[np.argsort(-grasps.scores[view], kind="stable")[: self.grasps_per_view]] for view in best]
+        return grasps.take(np.concatenate(best))
+
+
+@dataclass(frozen=True)
+class _Score:
+    """The sampler's score in (0, 1]: a weighted sum (:data:`SCORE_WEIGHTS`) of antipodality,
+    centrality (closeness of the grasp centre to the centroid, in units of the object's spread),
+    finger-contact support and the width left to spare."""
+
+    max_width: float
+    centroid: np.ndarray
+    spread: float
+
+    def __call__(self, antipodality, centres, support, distances) -> np.ndarray:
+        offset = np.linalg.norm(centres - self.centroid, axis=1) / max(self.spread, 1e-6)
+        return (
+            SCORE_WEIGHTS["antipodality"] * antipodality
+            + SCORE_WEIGHTS["centrality"] * np.exp(-0.5 * offset**2)
+            + SCORE_WEIGHTS["support"] * support
+            + SCORE_WEIGHTS["width_margin"] * (1.0 - distances / self.max_width)
+        )
 
 
 @dataclass(frozen=True)
@@ -288,21 +315,24 @@ class _Check:
 
 
 class _CollisionChecker:
-    """Tests gripper boxes at candidate poses against the object's and the obstacles' points."""
+    """Tests gripper boxes at candidate poses against the object's and the obstacles' points
+    (kept relative to the object's centroid, so the float32 maths stays precise anywhere in the map)."""
 
     def __init__(self, sampler: AntipodalSampler, points: np.ndarray, obstacles: np.ndarray, density: float) -> None:
         self.gripper = sampler.gripper
         self.table = sampler.gripper.box_table()
         self.depths = np.asarray(sampler.depths)
         self.tolerance = sampler.contact_tolerance
-        self.points = points
-        self.obstacles = obstacles
+        self.origin = points.mean(axis=0)
+        self.points = points - self.origin
+        self.obstacles = obstacles - self.origin
         self.expected_contacts = density * self.gripper.finger_depth * self.gripper.finger_width
 
     def check(self, centres: np.ndarray, rotations: np.ndarray, distances: np.ndarray) -> _Check:
         """Evaluate every depth for each candidate and keep the deepest collision-free one."""
         count = len(centres)
-        widths = np.minimum(distances + 2 * self.gripper.clearance, self.gripper.max_width)
+        centres = centres - self.origin
+        widths = self.gripper.opening(distances)
         boxes = self.gripper.boxes(widths, 0.0)  # (B, 4, 2, 3); a depth moves them along x
         low = boxes[:, :, 0].min(axis=1) + np.array([self.depths[0], 0.0, 0.0])
         high = boxes[:, :, 1].max(axis=1) + np.array([self.depths[-1], 0.0, 0.0])
@@ -335,23 +365,31 @@ class _CollisionChecker:
         return _Check(valid, self.depths[deepest], np.minimum(support, 1.0), shift)
 
 
-def _local(points, centres, rotations, low, high, budget: int = 3_000_000):
+def _local(points, centres, rotations, low, high, budget: int = 4_000_000):
     """Points inside each candidate's box hull (``low``..``high`` in its grasp frame), as (owner
-    candidate, coordinates in its grasp frame); candidates go in chunks of ``budget`` products."""
+    candidate, coordinates in its grasp frame), in chunks of ``budget`` point-candidate pairs.
+
+    Works in float32 for speed: keep coordinates within a few metres of the origin (micrometre error)."""
     owners, coordinates = [], []
+    points, low, high = (array.astype(np.float32) for array in (points, low, high))
     step = max(1, budget // max(len(points), 1))
     for start in range(0, len(centres), step):
-        stop = min(start + step, len(centres))
-        frames = rotations[start:stop]
-        stacked = frames.transpose(1, 0, 2).reshape(3, -1)  # all frames side by side: one product
-        local = (points @ stacked).reshape(len(points), stop - start, 3)
-        local -= np.einsum("bi,bij->bj", centres[start:stop], frames)
-        index, owner = np.nonzero(np.all((local >= low[start:stop]) & (local <= high[start:stop]), axis=2))
+        chunk = slice(start, min(start + step, len(centres)))
+        frames = rotations[chunk].astype(np.float32)
+        offset = np.einsum("bi,bij->jb", centres[chunk], rotations[chunk]).astype(np.float32)
+        inside, local = None, []
+        for axis in (2, 0, 1):  # the thinnest extent first
+            coordinate = points @ frames[:, :, axis].T
+            coordinate -= offset[axis]
+            within = (coordinate >= low[chunk, axis]) & (coordinate <= high[chunk, axis])
+            inside = within if inside is None else inside & within
+            local.append(coordinate)
+        index, owner = np.nonzero(inside)
         owners.append(owner + start)
-        coordinates.append(local[index, owner])
+        coordinates.append(np.column_stack([local[1][index, owner], local[2][index, owner], local[0][index, owner]]))
     if not owners:
         return np.zeros(0, dtype=int), np.zeros((0, 3))
-    return np.concatenate(owners), np.concatenate(coordinates)
+    return np.concatenate(owners), np.concatenate(coordinates).astype(float)
 
 
 def _inside(local: np.ndarray, half: np.ndarray, table: tuple[np.ndarray, np.ndarray], depths: np.ndarray):
@@ -373,6 +411,15 @@ def _inside(local: np.ndarray, half: np.ndarray, table: tuple[np.ndarray, np.nda
 def _count(owner: np.ndarray, flags: np.ndarray, count: int) -> np.ndarray:
     """(count, D): how many flagged points ((D, E) flags) each candidate owns, per depth."""
     return np.stack([np.bincount(owner[row], minlength=count) for row in flags], axis=1)
+
+
+def _extent_behind(points: np.ndarray, centres: np.ndarray, approaches: np.ndarray, chunk: int = 512):
+    """How far the object reaches behind each centre against its approach (m), per candidate."""
+    out = np.empty(len(centres))
+    for start in range(0, len(centres), chunk):
+        part = slice(start, start + chunk)
+        out[part] = np.einsum("ki,ki->k", centres[part], approaches[part]) - (points @ approaches[part].T).min(axis=0)
+    return out
 
 
 def _normals(points: np.ndarray, tree: cKDTree, neighbours: int) -> tuple[np.ndarray, float]:

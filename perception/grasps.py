@@ -49,6 +49,19 @@ def check_points(name: str, points, *, min_count: int = 0) -> np.ndarray:
     return array
 
 
+def check_colors(colors, count: int, name: str = "object_colors") -> np.ndarray:
+    """Per-point colours as a (count, 3) float array in [0, 1] (uint8 input is scaled), else PointsError."""
+    array = np.asarray(colors)
+    if array.shape != (count, 3):
+        raise PointsError(f"{name}: expected a ({count}, 3) array, one colour per point, got shape {array.shape}")
+    if array.dtype == np.uint8:
+        return array.astype(float) / 255.0
+    array = array.astype(float)
+    if not np.all(np.isfinite(array)) or array.min(initial=0.0) < 0 or array.max(initial=0.0) > 1:
+        raise PointsError(f"{name}: expected RGB values in [0, 1] (or uint8)")
+    return array
+
+
 @dataclass(frozen=True, eq=False)
 class Grasps:
     """An immutable group of K grasps, a read-only (K, 17) float array in graspnet's layout."""

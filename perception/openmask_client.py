@@ -134,7 +134,8 @@ class OpenMaskClient:
             raise OpenMaskError(f"{server} failed ({failure.code}): {detail}") from None
         except (TimeoutError, urlerror.URLError) as failure:
             if isinstance(failure, TimeoutError) or isinstance(failure.reason, TimeoutError):
-                raise OpenMaskTimeout(f"no answer from {server} within {self.timeout_s} s") from None
+                message = f"no answer from {server} within {self.timeout_s} s"
+                raise OpenMaskTimeout(message) from None
             raise OpenMaskError(
                 f"cannot reach {server} ({failure.reason}); is its server running?"
             ) from None

@@ -143,20 +143,35 @@ def _pose_xy(pose, name: str) -> np.ndarray:
     return pose[:2, 3].copy()
 
 
+def _approach_start(grid: OccupancyGrid, goal_pose: np.ndarray, distance: float,
+                    half_width: float) -> np.ndarray | None:
+    """The pose ``distance`` behind the goal along its heading, if the straight walk in is free."""
+    if distance <= 0:
+        return None
+    pose = np.asarray(goal_pose, dtype=float) @ planar_pose(-distance, 0.0, 0.0)
+    inside = grid.cells(pose[None, :2, 3])[1][0]
+    if not inside or _segment_clearance(grid, pose[:2, 3], goal_pose[None, :2, 3])[0] < half_width:
+        return None
+    return pose
+
+
 def plan_path(
     start_pose: np.ndarray,
     goal_pose: np.ndarray,
     obstacles: ObstacleMap | OccupancyGrid,
     *,
     resolution: float = 0.05,
-    clearance: float = 0.1,
+    clearance: float = 0.35,
+    final_approach: float = 0.6,
     geometry: SpotGeometry = SPOT,
 ) -> list[np.ndarray]:
     """Body waypoints (4x4, map frame) from ``start_pose`` to ``goal_pose``, which is the last one.
 
     Intermediate waypoints head along the path; the start itself is not included. The body needs its
-    half width of clearance everywhere and prefers ``clearance`` more. An OccupancyGrid is used as
-    given (its own resolution); an ObstacleMap is gridded at ``resolution``.
+    half width of clearance everywhere and prefers ``clearance`` more (the default leaves room to
+    turn the 1.1 m body). The last ``final_approach`` metres are walked straight in along the goal's
+    heading, so the body does not turn next to what it is walking up to (0 turns that off).
+    An OccupancyGrid is used as given (its own resolution); an ObstacleMap is gridded at ``resolution``.
     Raises NoPathError when an end is off the scan or in collision, or the goal is cut off.
     """
     start, goal = _pose_xy(start_pose, "start_pose"), _pose_xy(goal_pose, "goal_pose")
@@ -172,6 +187,12 @@ def plan_path(
         if room < half_width:
             raise NoPathError(f"{name} pose at {np.round(xy, 2).tolist()} is {room:.2f} m from the nearest obstacle; "
                               f"the body needs {half_width:.2f} m")
+
+    approach = _approach_start(grid, goal_pose, final_approach, half_width)
+    if approach is not None:
+        before = plan_path(start_pose, approach, grid, clearance=clearance, final_approach=0.0,
+                           geometry=geometry)
+        return before + [np.asarray(goal_pose, dtype=float).copy()]
 
     free = grid.clearance >= half_width
     cost = 1.0 + MARGIN_COST * (grid.clearance < half_width + clearance)

@@ -7,6 +7,7 @@ normalised mask feature (masks never seen score 0) and return the best mask's po
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -66,11 +67,47 @@ def match_query(
     ``template`` (default: the scan's ``query_template``) wraps the query before encoding; masks
     with fewer than ``min_points`` points are never candidates.
     """
+    query = _checked_query(query)
+    scores, eligible = _mask_scores(scan, encoder, [query], threshold, template, min_points)
+    ranked = eligible[np.argsort(-scores[0, eligible], kind="stable")][:MAX_CANDIDATES]
+    candidates = tuple((int(index), float(scores[0, index])) for index in ranked)
+    if not candidates or candidates[0][1] < threshold:
+        raise NoMatchError(query, threshold, candidates)
+    return _match(scan, query, candidates[0][0], candidates[0][1], candidates)
+
+
+def match_all(
+    scan: Scan,
+    encoder: TextEncoder,
+    queries: Sequence[str],
+    *,
+    threshold: float = 0.5,
+    template: str | None = None,
+    min_points: int = 20,
+) -> list[QueryMatch]:
+    """Every mask similar to any of ``queries`` above ``threshold`` (e.g. all the cabinets),
+    most similar first; each match names the query it is most similar to. May be empty."""
+    queries = [_checked_query(q) for q in queries]
+    if not queries:
+        raise ValueError("queries is empty: give at least one thing to look for")
+    scores, eligible = _mask_scores(scan, encoder, queries, threshold, template, min_points)
+    best_query = scores.argmax(axis=0)
+    best = scores.max(axis=0)
+    chosen = [int(i) for i in eligible[np.argsort(-best[eligible], kind="stable")] if best[i] >= threshold]
+    return [_match(scan, queries[best_query[i]], i, float(best[i]), ((i, float(best[i])),)) for i in chosen]
+
+
+def _checked_query(query: str) -> str:
     if not isinstance(query, str) or not query.strip():
         raise ValueError(
             f"query is empty: give the object to look for, e.g. 'watering can' (got {query!r})"
         )
-    query = " ".join(query.split())
+    return " ".join(query.split())
+
+
+def _mask_scores(scan: Scan, encoder: TextEncoder, queries: list[str], threshold: float,
+                 template: str | None, min_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Cosine similarity (queries x masks) and the indices of masks with enough points."""
     template = scan.meta["query_template"] if template is None else template
     if not isinstance(template, str) or template.count("{}") != 1:
         raise ValueError(
@@ -87,25 +124,16 @@ def match_query(
             f"{scan.meta['text_encoder']!r}) but text encoder {encoder.name!r} gives "
             f"{encoder.dim}-d vectors: use the scan's encoder"
         )
-    text = encoder.encode([template.format(query)])[0]
-    scores = _cosine_scores(scan.features, text)
-    eligible = np.flatnonzero(scan.mask_sizes >= min_points)
-    ranked = eligible[np.argsort(-scores[eligible], kind="stable")][:MAX_CANDIDATES]
-    candidates = tuple((int(index), float(scores[index])) for index in ranked)
-    if not candidates or candidates[0][1] < threshold:
-        raise NoMatchError(query, threshold, candidates)
-    best, score = candidates[0]
-    indices = scan.mask_indices(best)
+    texts = encoder.encode([template.format(q) for q in queries])
+    scores = np.stack([_cosine_scores(scan.features, text) for text in texts])
+    return scores, np.flatnonzero(scan.mask_sizes >= min_points)
+
+
+def _match(scan: Scan, query: str, mask: int, score: float, candidates) -> QueryMatch:
+    indices = scan.mask_indices(mask)
     points = scan.points[indices]
-    return QueryMatch(
-        query=query,
-        mask_index=best,
-        score=score,
-        point_indices=indices,
-        points=points,
-        centroid=points.mean(axis=0),
-        candidates=candidates,
-    )
+    return QueryMatch(query=query, mask_index=mask, score=score, point_indices=indices,
+                      points=points, centroid=points.mean(axis=0), candidates=candidates)
 
 
 def _cosine_scores(features: np.ndarray, unit_text: np.ndarray) -> np.ndarray:

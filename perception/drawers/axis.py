@@ -93,7 +93,8 @@ def drawer_axis(
     min_points: int = 50,
 ) -> DrawerAxis:
     """Pull axis of a drawer: the normal of the RANSAC plane (open3d ``segment_plane``) through its front
-    points, oriented towards the camera. At most ``max_points`` points (a seeded sample) are fitted."""
+    points, oriented towards the camera. At most ``max_points`` points (a seeded sample) are fitted; the
+    inlier count is over all front points."""
     if distance <= 0 or ransac_n < 3 or iterations < 1 or max_points < ransac_n:
         raise DrawerPerceptionError(
             f"need distance > 0, ransac_n >= 3, iterations >= 1, max_points >= ransac_n; got "
@@ -106,16 +107,15 @@ def drawer_axis(
             f"need at least {max(min_points, ransac_n)} to fit its front plane"
         )
     rng = np.random.default_rng(seed)
-    if len(points) > max_points:
-        points = points[rng.choice(len(points), max_points, replace=False)]
+    fitted = points[rng.choice(len(points), max_points, replace=False)] if len(points) > max_points else points
     o3d.utility.random.seed(int(rng.integers(2**31)))
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-    model, inliers = cloud.segment_plane(distance, ransac_n, iterations)
+    model, _ = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(fitted)).segment_plane(distance, ransac_n, iterations)
     plane = np.asarray(model, dtype=float)
     plane /= np.linalg.norm(plane[:3])
     if float(plane[:3] @ capture.camera_pose[:3, 3] + plane[3]) < 0.0:
         plane = -plane
-    return DrawerAxis(normal=plane[:3].copy(), plane=plane, inliers=len(inliers))
+    inliers = int(np.count_nonzero(np.abs(points @ plane[:3] + plane[3]) < distance))
+    return DrawerAxis(normal=plane[:3].copy(), plane=plane, inliers=inliers)
 
 
 def front_size(capture: RgbdCapture, drawer_box: Sequence[float], plane: np.ndarray) -> tuple[float, float]:

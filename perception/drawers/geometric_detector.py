@@ -28,6 +28,7 @@ class GeometricDetectorConfig:
     """Thresholds of :class:`GeometricDrawerDetector`; lengths in metres, (low, high) pairs are ranges."""
 
     plane_distance: float = 0.01  # a pixel within this of a plane lies on it
+    seam_distance: float = 0.005  # a front pixel's line medians lie within this (or twice the noise) of it
     max_planes: int = 4  # planes fitted per capture (floor, walls and table tops are skipped)
     sample_points: int = 8000  # depth points RANSAC sees
     ransac_iterations: int = 300
@@ -38,13 +39,14 @@ class GeometricDetectorConfig:
     drawer_width: tuple[float, float] = (0.12, 1.6)
     drawer_height: tuple[float, float] = (0.08, 1.2)
     handle_length: tuple[float, float] = (0.015, 0.45)  # longer side of a handle
-    handle_thickness: tuple[float, float] = (0.006, 0.09)  # shorter side of a bar or knob
+    handle_thickness: tuple[float, float] = (0.008, 0.09)  # shorter side of a bar or knob
     recess_thickness: tuple[float, float] = (0.015, 0.09)  # shorter side of a cup handle (seams are thinner)
     min_fill: float = 0.6  # share of its width x height on the plane a front's region covers
+    max_handle_spread: float = 0.02  # a handle's face is parallel to its front (a crossing surface is not)
     min_handle_support: float = 0.5  # share of a protrusion's surroundings that must be front
     min_recess_support: float = 0.85  # a recess must be enclosed by front
     min_front_pixels: int = 300
-    min_handle_pixels: int = 10
+    min_handle_pixels: int = 20
     ring_pixels: int = 3  # width of the surroundings looked at around a handle
     border_penalty: float = 0.6  # confidence factor for fronts cut by the image border
     bare_fronts: bool = False  # also report fronts with no handle found on them (side panels look alike)
@@ -57,9 +59,9 @@ class GeometricDetectorConfig:
                 raise DrawerPerceptionError(
                     f"GeometricDetectorConfig.{field.name} must be (low, high) with 0 <= low < high, got {value}"
                 )
-        if self.plane_distance <= 0 or self.sample_points < 3 or self.max_planes < 1 or self.ransac_iterations < 1:
+        if self.plane_distance <= 0 or self.seam_distance <= 0 or self.sample_points < 3 or self.max_planes < 1 or self.ransac_iterations < 1:
             raise DrawerPerceptionError(
-                "GeometricDetectorConfig needs plane_distance > 0, sample_points >= 3, max_planes >= 1 "
+                "GeometricDetectorConfig needs plane_distance > 0, seam_distance > 0, sample_points >= 3, max_planes >= 1 "
                 "and ransac_iterations >= 1"
             )
         if min(self.handle_offset[0], self.recess_depth[0]) < self.plane_distance:
@@ -70,13 +72,14 @@ class GeometricDetectorConfig:
 
 @dataclass(frozen=True)
 class _Plane:
-    """A fitted plane in the camera frame, n . x + c = 0 with the camera on the positive side, and an
-    in-plane basis (``across`` horizontal, ``up`` along the plane's vertical)."""
+    """A fitted plane in the camera frame, n . x + c = 0 with the camera on the positive side, an in-plane
+    basis (``across`` horizontal, ``up`` along the plane's vertical), and its depth noise (metres)."""
 
     normal: np.ndarray
     offset: float
     across: np.ndarray
     up: np.ndarray
+    noise: float
 
 
 class _Rays(NamedTuple):
@@ -118,11 +121,13 @@ class GeometricDrawerDetector:
             if fitted is None:
                 break
             normal, offset = fitted
-            sample = sample[np.abs(sample @ normal + offset) >= cfg.plane_distance]
+            residual = np.abs(sample @ normal + offset)
+            sample = sample[residual >= cfg.plane_distance]
             if abs(float(normal @ up_camera)) > np.sin(np.radians(cfg.max_tilt_deg)):
                 continue  # floor, table top, ceiling: not a front
             across = unit(np.cross(up_camera, normal))
-            plane = _Plane(normal, offset, across, np.cross(normal, across))
+            noise = 1.4826 * float(np.median(residual[residual < 3 * cfg.plane_distance]))  # robust sigma
+            plane = _Plane(normal, offset, across, np.cross(normal, across), noise)
             in_plane, found = self._plane_detections(plane, depth, valid, claimed, rays)
             detections += found
             claimed |= in_plane
@@ -130,16 +135,23 @@ class GeometricDrawerDetector:
 
     def _plane_detections(self, plane: _Plane, depth, valid, claimed, rays: _Rays) -> tuple[np.ndarray, list[Detection2D]]:
         """The pixels on ``plane`` and the fronts (among pixels not ``claimed`` by an earlier plane) and
-        handles found on it; fronts without a handle are dropped unless ``bare_fronts``."""
+        handles found on it; fronts without a handle are dropped unless ``bare_fronts``.
+
+        Front pixels must lie on the plane after a 5-pixel median along the row and along the column:
+        that keeps the thin seams between fronts (a median along a seam stays behind the plane) while
+        it suppresses depth noise and single dropouts."""
         cfg = self.config
         n = plane.normal.astype(np.float32)
         signed = depth * (n[0] * rays.x[None, :] + n[1] * rays.y[:, None] + n[2]) + np.float32(plane.offset)
         in_plane = valid & (np.abs(signed) < cfg.plane_distance)
+        behind = np.where(valid, signed, np.float32(-1.0))  # no depth counts as a deep seam
+        seam_tolerance = max(cfg.seam_distance, 2.0 * plane.noise)
+        core = (np.abs(_median5(behind, axis=1)) < seam_tolerance) & (np.abs(_median5(behind, axis=0)) < seam_tolerance)
         proud = valid & (signed >= cfg.handle_offset[0]) & (signed <= cfg.handle_offset[1])
         recessed = valid & (signed <= -cfg.recess_depth[0]) & (signed >= -cfg.recess_depth[1])
         handles = self._handles(proud, in_plane, valid, depth, rays, plane, recessed=False)
         handles += self._handles(recessed, in_plane, valid, depth, rays, plane, recessed=True)
-        fronts = self._fronts(in_plane & ~claimed, depth, rays, plane)
+        fronts = self._fronts(core & ~claimed, depth, rays, plane)
         if not cfg.bare_fronts:
             fronts = [f for f in fronts if any(_contains(f.box, h.center) for h in handles)]
         return in_plane, fronts + handles
@@ -174,9 +186,10 @@ class GeometricDrawerDetector:
             x, y, w, h, area = (int(v) for v in stats[label])
             if area < cfg.min_front_pixels:
                 continue
-            across, along, metric_area = _footprint(labels, label, (x, y, w, h), depth, rays, plane)
-            fill = metric_area / max(across * along, 1e-9)
-            if not (_within(across, cfg.drawer_width) and _within(along, cfg.drawer_height) and fill >= cfg.min_fill):
+            size = _footprint(labels, label, (x, y, w, h), depth, rays, plane)
+            fill = size.area / max(size.across * size.along, 1e-9)
+            if not (_within(size.across, cfg.drawer_width) and _within(size.along, cfg.drawer_height)
+                    and fill >= cfg.min_fill):
                 continue
             x0, y0, x1, y1 = x - 1, y - 1, x + w, y + h  # grow back the eroded pixel
             cut = x0 <= 0 or y0 <= 0 or x1 >= width - 1 or y1 >= height - 1
@@ -186,7 +199,8 @@ class GeometricDrawerDetector:
 
     def _handles(self, mask, in_plane, valid, depth, rays: _Rays, plane: _Plane, *, recessed: bool) -> list[Detection2D]:
         """Handles: 8-connected regions of ``mask`` (pixels proud of, or recessed into, the plane) of a
-        handle's size whose surroundings are mostly front; confidence = that share of front."""
+        handle's size, roughly parallel to the plane, whose surroundings are mostly front; confidence =
+        that share of front."""
         cfg = self.config
         height, width = mask.shape
         thickness_range = cfg.recess_thickness if recessed else cfg.handle_thickness
@@ -201,8 +215,10 @@ class GeometricDrawerDetector:
             x, y, w, h, area = (int(v) for v in stats[label])
             if area < cfg.min_handle_pixels:
                 continue
-            sides = sorted(_footprint(labels, label, (x, y, w, h), depth, rays, plane)[:2])
-            if not (_within(sides[1], cfg.handle_length) and _within(sides[0], thickness_range)):
+            size = _footprint(labels, label, (x, y, w, h), depth, rays, plane)
+            thin, long = sorted((size.across, size.along))
+            if not (_within(long, cfg.handle_length) and _within(thin, thickness_range)
+                    and size.spread <= cfg.max_handle_spread):
                 continue
             r0, r1, c0, c1 = max(y - ring, 0), min(y + h + ring, height), max(x - ring, 0), min(x + w + ring, width)
             region = (labels[r0:r1, c0:c1] == label).astype(np.uint8)
@@ -213,6 +229,17 @@ class GeometricDrawerDetector:
         return found
 
 
+def _median5(image: np.ndarray, axis: int) -> np.ndarray:
+    """Median of each pixel and its two neighbours either side along ``axis`` (edges replicated), by
+    the min/max network med3(e, max(min(a, b), min(c, d)), min(max(a, b), max(c, d)))."""
+    padded = np.pad(image, [(2, 2) if i == axis else (0, 0) for i in range(2)], mode="edge")
+    size = image.shape[axis]
+    a, b, c, d, e = (padded[:, i:i + size] if axis == 1 else padded[i:i + size] for i in (0, 1, 3, 4, 2))
+    low = np.maximum(np.minimum(a, b), np.minimum(c, d))
+    high = np.minimum(np.maximum(a, b), np.maximum(c, d))
+    return np.maximum(np.minimum(e, low), np.minimum(np.maximum(e, low), high))
+
+
 def _contains(box, point) -> bool:
     return box[0] <= point[0] <= box[2] and box[1] <= point[1] <= box[3]
 
@@ -221,9 +248,19 @@ def _within(value: float, bounds: tuple[float, float]) -> bool:
     return bounds[0] <= value <= bounds[1]
 
 
-def _footprint(labels: np.ndarray, label: int, rect, depth: np.ndarray, rays: _Rays, plane: _Plane) -> tuple[float, float, float]:
-    """Extent (metres) of one labelled region's pixels with depth across and along ``plane``, and their
-    area on the plane (square metres, each pixel counting z^2 / (fx fy |n . ray|)); ~4000 pixels at most."""
+class _Footprint(NamedTuple):
+    """A region measured on its plane: extents across and along it and area (metres, square metres),
+    and the spread (10th to 90th percentile) of its distances from the plane."""
+
+    across: float
+    along: float
+    area: float
+    spread: float
+
+
+def _footprint(labels: np.ndarray, label: int, rect, depth: np.ndarray, rays: _Rays, plane: _Plane) -> _Footprint:
+    """One labelled region's pixels with depth (about 4000 at most) measured on ``plane``; each pixel's
+    area on the plane is z^2 / (fx fy |n . ray|)."""
     x, y, w, h = rect
     rows, cols = np.nonzero((labels[y:y + h, x:x + w] == label) & (depth[y:y + h, x:x + w] > 0))
     step = max(1, len(rows) // 4000)
@@ -233,4 +270,5 @@ def _footprint(labels: np.ndarray, label: int, rect, depth: np.ndarray, rays: _R
     points = directions * z[:, None]
     facing = np.maximum(np.abs(directions @ plane.normal), 1e-3)
     area = step * float(np.sum(z.astype(np.float64) ** 2 / facing)) / rays.focal_area
-    return float(np.ptp(points @ plane.across)), float(np.ptp(points @ plane.up)), area
+    spread = np.subtract(*np.percentile(points @ plane.normal, [90, 10]))
+    return _Footprint(float(np.ptp(points @ plane.across)), float(np.ptp(points @ plane.up)), area, float(spread))

@@ -68,15 +68,20 @@ class WorldCollider:
 
     def first_penetrated(self, boxes: Iterable[OrientedBox], exclude: Collection[str] = ()) -> str | None:
         """Name of the first body (in world order) one of ``boxes`` penetrates, else None."""
-        boxes = [box.shrunk(self.tolerance) for box in boxes]
-        box_bounds = [(c.min(axis=0), c.max(axis=0)) for c in (box.corners() for box in boxes)]
-        for name in self.meshes.world.bodies:
-            if name in exclude:
+        boxes = list(boxes)
+        return next(
+            (name for name in self.meshes.world.bodies if name not in exclude and self.penetrates(boxes, name)),
+            None,
+        )
+
+    def penetrates(self, boxes: Iterable[OrientedBox], name: str) -> bool:
+        """Whether one of ``boxes`` penetrates the body called ``name``."""
+        placed = self.meshes.placed(name)
+        for box in boxes:
+            box = box.shrunk(self.tolerance)
+            corners = box.corners()
+            if np.any(corners.min(axis=0) > placed.bounds[1]) or np.any(corners.max(axis=0) < placed.bounds[0]):
                 continue
-            placed = self.meshes.placed(name)
-            for box, (low, high) in zip(boxes, box_bounds):
-                if np.any(low > placed.bounds[1]) or np.any(high < placed.bounds[0]):
-                    continue
-                if triangles_intersect_box(box, placed.corners).any():
-                    return name
-        return None
+            if triangles_intersect_box(box, placed.corners).any():
+                return True
+        return False

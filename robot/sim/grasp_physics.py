@@ -1,8 +1,11 @@
 """Grasp physics: where closing fingers stop, whether the grip holds, slips and falls.
 
 A grip holds when both fingers meet the same body with antipodal contacts: each contact
-normal lies within the friction cone (half angle atan(friction)) of the closing line.
-Objects then move rigidly with the hand; hard objects (``properties["slip"] > 0``) may slip
+normal lies within the friction cone (half angle atan(friction)) of the closing line. A
+body's edge or corner pressed into the flat inside of a finger pad takes the pad's normal;
+where the pad's own rim presses on a face, the face's normal counts.
+
+Held objects move rigidly with the hand; hard objects (``properties["slip"] > 0``) may slip
 out when first moved, with a probability growing with the grasp's distance from their
 centroid; released or slipped objects fall straight down onto the surface below them.
 """
@@ -23,12 +26,23 @@ from robot.sim.world_model import Category, World
 DEFAULT_FRICTION = 0.6
 CONTACT_BAND = 1e-3
 """Pad rays that hit within this distance of the first contact share it (flat faces)."""
+PAD_BACKOFF = 1e-3
+"""Pad rays start this far behind the pad, so a pad that touches a body (as far as the
+collision tolerance lets it) is not taken for one inside it."""
+PAD_ROWS, PAD_COLS = 15, 5
+"""Rays per finger pad: along the finger (hand x) and across it (hand z)."""
+_PAD_INTERIOR = np.zeros((PAD_ROWS, PAD_COLS), dtype=bool)
+_PAD_INTERIOR[1:-1, 1:-1] = True
+_PAD_INTERIOR = _PAD_INTERIOR.ravel()
+_DROP_START = 2e-3
+"""Rays looking for a support start this far above the body's bottom, so a resting body stays put."""
 
 
 @dataclass(frozen=True)
 class FingerContact:
-    """Where a closing finger first touches a body: point and outward normal (map frame),
-    how far the finger travelled, and whether it started inside the body."""
+    """Where a closing finger first touches a body (map frame): the contact point (centre of
+    the touching patch), the contact normal (out of the body, towards the finger), how far the
+    finger travelled, and whether the finger started inside the body."""
 
     body: str
     point: np.ndarray
@@ -56,18 +70,29 @@ def friction_of(world: World, name: str) -> float:
 def _finger_contact(
     raycaster: WorldRaycaster, hand_pose: np.ndarray, opening: float, side: int, gripper: GripperModel
 ) -> FingerContact | None:
-    origins = gripper.pad_points(hand_pose, opening, side)
     direction = -side * hand_pose[:3, 1]
+    origins = gripper.pad_points(hand_pose, opening, side, PAD_ROWS, PAD_COLS) - PAD_BACKOFF * direction
     hits = raycaster.cast(origins, np.tile(direction, (len(origins), 1)))
-    valid = hits.hit & (hits.t <= opening)
+    back_face = hits.hit & (hits.normals @ direction > 0.0)  # the pad point is inside that body
+    if back_face.any():
+        inside = int(np.flatnonzero(back_face)[0])
+        return FingerContact(hits.body(inside), origins[inside], -direction, 0.0, inside=True)
+    travel = np.maximum(hits.t - PAD_BACKOFF, 0.0)
+    valid = hits.hit & (travel <= opening)
     if not valid.any():
         return None
-    first = int(np.argmin(np.where(valid, hits.t, np.inf)))
-    near = valid & (hits.t <= hits.t[first] + CONTACT_BAND) & (hits.body_index == hits.body_index[first])
+    first = int(np.argmin(np.where(valid, travel, np.inf)))
+    near = valid & (travel <= travel[first] + CONTACT_BAND) & (hits.body_index == hits.body_index[first])
     points = origins[near] + hits.t[near, None] * direction
-    normal = unit(hits.normals[near].mean(axis=0))
-    inside = bool(np.dot(normal, direction) > 0.0)  # a back face: the ray started inside the body
-    return FingerContact(hits.body(first), points.mean(axis=0), normal, float(hits.t[first]), inside)
+    if (near & _PAD_INTERIOR).any():
+        normal = -direction  # the flat pad is the smooth surface of this contact
+    else:
+        normal = unit(hits.normals[near].mean(axis=0))  # the pad's rim presses on the body's surface
+    return FingerContact(hits.body(first), points.mean(axis=0), normal, float(travel[first]), inside=False)
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip(np.dot(unit(a), unit(b)), -1.0, 1.0))))
 
 
 def close_gripper(
@@ -90,13 +115,11 @@ def close_gripper(
     def miss(reason: str) -> GraspOutcome:
         return GraspOutcome(target_opening, None, reason, contacts)
 
-    if plus is None and minus is None:
-        return miss("closed on nothing")
-    if plus is None or minus is None:
-        return miss(f"only one finger touched {(plus or minus).body}")
     for contact in contacts:
-        if contact.inside:
+        if contact is not None and contact.inside:
             return miss(f"{contact.body} is wider than the opening: a finger started inside it")
+    if plus is None or minus is None:  # a watertight body between the fingers is seen by both
+        return miss("closed on nothing")
     if plus.body != minus.body:
         return miss(f"fingers touched different bodies {plus.body} and {minus.body}")
     width = start_opening - plus.travel - minus.travel
@@ -105,7 +128,7 @@ def close_gripper(
     cone = np.degrees(np.arctan(friction_of(world, plus.body)))
     closing = hand_pose[:3, 1]
     for contact, facing in ((plus, closing), (minus, -closing)):
-        angle = np.degrees(np.arccos(np.clip(np.dot(contact.normal, facing), -1.0, 1.0)))
+        angle = _angle_deg(contact.normal, facing)
         if angle > cone:
             return miss(
                 f"contact on {contact.body} is {angle:.0f} deg off the closing line, "
@@ -157,15 +180,16 @@ def drop_to_support(world: World, meshes: BodyMeshes, raycaster: WorldRaycaster,
     vertices = np.concatenate([p.vertices for p in meshes.placed(name).parts])
     bottom = float(vertices[:, 2].min())
     stride = max(1, len(vertices) // 200)
-    origins = np.column_stack([vertices[::stride, :2], np.full(len(vertices[::stride]), bottom - 1e-4)])
-    hits = raycaster.cast(origins, np.tile([0.0, 0.0, -1.0], (len(origins), 1)))
-    below = hits.hit & (hits.body_index != hits.names.index(name))
-    if not below.any():
+    start = bottom + _DROP_START
+    origins = np.column_stack([vertices[::stride, :2], np.full(len(vertices[::stride]), start)])
+    hits = raycaster.cast(origins, np.tile([0.0, 0.0, -1.0], (len(origins), 1)), ignore=name)
+    if not hits.hit.any():
         return None
-    first = int(np.argmin(np.where(below, hits.t, np.inf)))
+    first = int(np.argmin(hits.t))
     support = hits.body(first)
+    fall = float(hits.t[first]) - _DROP_START
     body = world.bodies[name]
-    world.move(name, make_pose(translation=(0.0, 0.0, -(hits.t[first] + 1e-4))) @ body.pose)
+    world.move(name, make_pose(translation=(0.0, 0.0, -fall)) @ body.pose)
     body.parent = support
     return support
 
@@ -186,7 +210,6 @@ class RigidGrip:
 
     body: str
     hand_to_body: np.ndarray
-    grasp_hand_pose: np.ndarray
     slip_probability: float
     rng: np.random.Generator
     slip_checked: bool = False
@@ -228,5 +251,5 @@ def grip_for(
     if body.category is Category.OBJECT:
         plus, minus = outcome.contacts
         chance = slip_probability(world, meshes, body.name, plus.point, minus.point)
-        return RigidGrip(body.name, invert(hand_pose) @ body.pose, hand_pose.copy(), chance, rng)
+        return RigidGrip(body.name, invert(hand_pose) @ body.pose, chance, rng)
     return FixedGrip(body.name, hand_pose.copy())

@@ -189,7 +189,7 @@ class ArmMotion:
         self._stows = stows
         self._held_back_by: str | None = None
         self._t = 0.0
-        physics.arm_stowed = False
+        physics.arm_stowed = False  # the arm leaves its stowed pose as soon as it is commanded
 
     def step(self, dt: float) -> CommandFeedback | None:
         physics = self._physics
@@ -225,7 +225,11 @@ class ArmMotion:
 
 
 class GripperMotion:
-    """Opens or closes the fingers at Spot's speed; closing grips what the grasp physics allows."""
+    """Opens or closes the fingers at Spot's speed; closing grips what the grasp physics allows.
+
+    Opening lets go of a held body at once; closing is judged when it starts (where the fingers
+    will stop) and the grip takes hold when the fingers get there.
+    """
 
     def __init__(self, physics: SpotPhysics, target: float) -> None:
         self._physics = physics

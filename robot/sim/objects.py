@@ -105,7 +105,8 @@ def _bottle(rng: np.random.Generator) -> list[Part]:
         cylinder_part(radius, body_height, _upright(0, 0, body_height / 2), glass, "body"),
         cone_part(radius, 0.05, _upright(0, 0, body_height), glass, "shoulder"),
         cylinder_part(neck_radius, neck_height, _upright(0, 0, body_height + neck_height / 2), glass, "neck"),
-        cylinder_part(neck_radius + 0.002, 0.018, _upright(0, 0, body_height + neck_height + 0.009), cap, "cap"),
+        cylinder_part(neck_radius + 0.002, 0.018, _upright(0, 0, body_height + neck_height + 0.009), cap,
+                      "cap"),
     ]
 
 
@@ -208,7 +209,8 @@ def _scissors(rng: np.random.Generator) -> list[Part]:
     for index, side in enumerate((-1, 1)):
         z_range = (0.001 + 0.004 * index, 0.005 + 0.004 * index)
         ring_centre = np.array([-0.045, side * 0.02])
-        parts.append(torus_part(ring_major, ring_minor, _upright(*ring_centre, ring_minor), grip, f"ring_{index}"))
+        ring = _upright(*ring_centre, ring_minor)
+        parts.append(torus_part(ring_major, ring_minor, ring, grip, f"ring_{index}"))
         parts.append(bar_part(ring_centre + (ring_major, -side * 0.006), (0.0, 0.0), 0.008, z_range, grip,
                               f"shank_{index}"))
         parts.append(bar_part((0.0, 0.0), (blade, -side * 0.006), 0.012, z_range, steel, f"blade_{index}"))
@@ -222,11 +224,12 @@ def _watering_can(rng: np.random.Generator) -> list[Part]:
     spout_start = np.array([radius - 0.02, 0.0, 0.05])
     spout_length = 0.2
     tip = spout_start + spout_dir * spout_length
+    along = z_towards(spout_dir)
     return [
         cylinder_part(radius, height, _upright(0, 0, height / 2), color, "body"),
-        cylinder_part(0.011, spout_length, make_pose(z_towards(spout_dir), spout_start + spout_dir * spout_length / 2),
-                      color, "spout"),
-        cylinder_part(0.02, 0.025, make_pose(z_towards(spout_dir), tip), color, "rose"),
+        cylinder_part(0.011, spout_length, make_pose(along, spout_start + spout_dir * spout_length / 2), color,
+                      "spout"),
+        cylinder_part(0.02, 0.025, make_pose(along, tip), color, "rose"),
         torus_part(0.065, 0.01, make_pose(_FLIP_TO_XZ, (-0.035, 0.0, height)), color, "handle"),
     ]
 

@@ -9,6 +9,9 @@ import open3d as o3d
 
 from robot.sim.body_meshes import BodyMeshes
 
+_MAX_PASSES = 8  # surfaces of an ignored body a ray may pass through
+_PASS_THROUGH = 1e-5  # metres a ray moves past an ignored surface before it is cast again
+
 
 @dataclass(frozen=True)
 class RayHits:
@@ -63,12 +66,31 @@ class WorldRaycaster:
         self._part_color = np.asarray(part_color, dtype=np.float32).reshape(-1, 3)
         return scene
 
-    def cast(self, origins: np.ndarray, directions: np.ndarray) -> RayHits:
-        """First hits of rays from ``origins`` (N, 3) along ``directions`` (N, 3), map frame."""
+    def cast(self, origins: np.ndarray, directions: np.ndarray, ignore: str | None = None) -> RayHits:
+        """First hits of rays from ``origins`` (N, 3) along ``directions`` (N, 3), map frame,
+        passing through the body named ``ignore`` (so rays may start inside it)."""
         origins, directions = np.broadcast_arrays(np.asarray(origins), np.asarray(directions))
         rays = np.empty((len(directions), 6), dtype=np.float32)
         rays[:, :3], rays[:, 3:] = origins, directions
-        return self.cast_rays(rays)
+        hits = self.cast_rays(rays)
+        if ignore is None or ignore not in hits.names:
+            return hits
+        ignored = hits.names.index(ignore)
+        t, normals, body_index, colors = hits.t.copy(), hits.normals.copy(), hits.body_index.copy(), hits.colors.copy()
+        travelled = np.zeros(len(rays), dtype=np.float32)
+        for _ in range(_MAX_PASSES):
+            again = np.flatnonzero(body_index == ignored)
+            if len(again) == 0:
+                break
+            step = t[again] + _PASS_THROUGH / np.linalg.norm(rays[again, 3:], axis=1)
+            travelled[again] += step
+            rays[again, :3] += step[:, None] * rays[again, 3:]
+            retry = self.cast_rays(rays[again])
+            t[again], normals[again], body_index[again], colors[again] = (
+                retry.t, retry.normals, retry.body_index, retry.colors
+            )
+        body_index[body_index == ignored] = -1
+        return RayHits(np.where(body_index >= 0, t + travelled, np.inf), normals, body_index, colors, hits.names)
 
     def cast_rays(self, rays: np.ndarray) -> RayHits:
         """First hits of rays given as one (N, 6) float32 array of origin and direction."""

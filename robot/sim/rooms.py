@@ -136,6 +136,15 @@ class Footprint:
         return float(np.hypot(polygon_gap(self.polygon, other.polygon), dz))
 
 
+def _transform_xy(pose: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Planar points (N, 2) at height 0 moved by a 4x4 pose, back in the plane."""
+    return transform_points(pose, np.column_stack([xy, np.zeros(len(xy))]))[:, :2]
+
+
+def _radius(polygon: np.ndarray, centre: Sequence[float]) -> float:
+    return float(np.linalg.norm(polygon - np.asarray(centre), axis=1).max())
+
+
 def _vertices(parts: Sequence[Part], pose: np.ndarray) -> np.ndarray:
     return transform_points(pose, np.concatenate([np.asarray(p.mesh.vertices) for p in parts]))
 
@@ -143,7 +152,8 @@ def _vertices(parts: Sequence[Part], pose: np.ndarray) -> np.ndarray:
 def body_footprint(body: Body) -> Footprint:
     """The prism around all of a body's parts at its current pose."""
     vertices = _vertices(body.parts, body.pose)
-    return Footprint(convex_hull_2d(vertices[:, :2]), (float(vertices[:, 2].min()), float(vertices[:, 2].max())))
+    z_range = (float(vertices[:, 2].min()), float(vertices[:, 2].max()))
+    return Footprint(convex_hull_2d(vertices[:, :2]), z_range)
 
 
 def body_gap(a: Body, b: Body) -> float:
@@ -154,6 +164,8 @@ def body_gap(a: Body, b: Body) -> float:
 # --- the plan builders fill in ------------------------------------------------------------------
 
 class SurfaceKind(enum.Enum):
+    """What a supporting surface belongs to (placements pick surfaces by kind)."""
+
     TABLE = "table"
     SHELF = "shelf"
 
@@ -230,7 +242,8 @@ class RoomPlan:
         for _ in range(40):
             yaw = float(rng.choice([0.0, np.pi / 2]))
             hx, hy = (half_x, half_y) if yaw == 0.0 else (half_y, half_x)
-            low, high = np.array([CORRIDOR + hx, CORRIDOR + hy]), np.array([width - CORRIDOR - hx, depth - CORRIDOR - hy])
+            low = np.array([CORRIDOR + hx, CORRIDOR + hy])
+            high = np.array([width - CORRIDOR - hx, depth - CORRIDOR - hy])
             if np.any(low > high):
                 continue
             x, y = rng.uniform(low, high)
@@ -259,8 +272,8 @@ def _table(plan: RoomPlan, rng: np.random.Generator, label: str, size: tuple[flo
     parts = [box_part((length, width, top), (0, 0, height - top / 2), color, "top")]
     for sx in (-1, 1):
         for sy in (-1, 1):
-            parts.append(box_part((0.05, 0.05, height - top), (sx * (length / 2 - 0.05), sy * (width / 2 - 0.05),
-                                                               (height - top) / 2), leg_color, f"leg_{sx:+d}{sy:+d}"))
+            centre = (sx * (length / 2 - 0.05), sy * (width / 2 - 0.05), (height - top) / 2)
+            parts.append(box_part((0.05, 0.05, height - top), centre, leg_color, f"leg_{sx:+d}{sy:+d}"))
     body = Body(plan.name(label), label, Category.FURNITURE, parts, pose)
     surface = Surface(body.name, pose @ make_pose(None, (0, 0, height)), (length / 2 - 0.01, width / 2 - 0.01),
                       np.inf, SurfaceKind.TABLE, against_wall)
@@ -334,14 +347,15 @@ FURNITURE_BUILDERS: list[FurnitureBuilder] = [add_open_table, add_desk, add_shel
 def _structure(plan: RoomPlan, rng: np.random.Generator) -> None:
     width, depth = plan.size
     t, below = WALL_THICKNESS, 0.05
+    wall_z = (WALL_HEIGHT - below) / 2
     floor_color = vary_color(rng, [(0.6, 0.5, 0.4), (0.5, 0.5, 0.52), (0.75, 0.7, 0.6)])
     wall_color = vary_color(rng, [(0.92, 0.92, 0.9), (0.88, 0.9, 0.93), (0.93, 0.9, 0.84)], 0.02)
     slabs = {
         "floor": ((width, depth, below), (width / 2, depth / 2, -below / 2)),
-        "wall_south": ((width + 2 * t, t, WALL_HEIGHT + below), (width / 2, -t / 2, (WALL_HEIGHT - below) / 2)),
-        "wall_north": ((width + 2 * t, t, WALL_HEIGHT + below), (width / 2, depth + t / 2, (WALL_HEIGHT - below) / 2)),
-        "wall_west": ((t, depth, WALL_HEIGHT + below), (-t / 2, depth / 2, (WALL_HEIGHT - below) / 2)),
-        "wall_east": ((t, depth, WALL_HEIGHT + below), (width + t / 2, depth / 2, (WALL_HEIGHT - below) / 2)),
+        "wall_south": ((width + 2 * t, t, WALL_HEIGHT + below), (width / 2, -t / 2, wall_z)),
+        "wall_north": ((width + 2 * t, t, WALL_HEIGHT + below), (width / 2, depth + t / 2, wall_z)),
+        "wall_west": ((t, depth, WALL_HEIGHT + below), (-t / 2, depth / 2, wall_z)),
+        "wall_east": ((t, depth, WALL_HEIGHT + below), (width + t / 2, depth / 2, wall_z)),
     }
     for name, (size, centre) in slabs.items():
         color = floor_color if name == "floor" else wall_color
@@ -396,10 +410,9 @@ class _Placer:
 
     @staticmethod
     def _footprint(shape: _Shape, pose: np.ndarray) -> Footprint:
-        polygon = transform_points(pose, np.column_stack([shape.hull, np.zeros(len(shape.hull))]))[:, :2]
-        return Footprint(polygon, (float(pose[2, 3]), float(pose[2, 3]) + shape.height))
+        return Footprint(_transform_xy(pose, shape.hull), (float(pose[2, 3]), float(pose[2, 3]) + shape.height))
 
-    def try_on(self, shape: _Shape, surface: Surface, where: str, ignore: str | None = None) -> np.ndarray | None:
+    def try_on(self, shape: _Shape, surface: Surface, where: str) -> np.ndarray | None:
         """A free pose on ``surface``: ``where`` is "anywhere", "centre", "back" (against its +y edge)
         or "front" (its -y edge); None when the tries fail."""
         if shape.height + 0.02 > surface.headroom:
@@ -421,21 +434,19 @@ class _Placer:
             if not (low[0] <= u <= high[0] and low[1] <= v <= high[1]):
                 continue
             pose = surface.pose @ planar_pose(u, v, yaw)
-            if self.fits(self._footprint(shape, pose), ignore):
+            if self.fits(self._footprint(shape, pose)):
                 return pose
         return None
 
     def try_beside(self, shape: _Shape, surface: Surface, anchor: str, gap: float) -> np.ndarray | None:
         """A pose on ``surface`` whose footprint is exactly ``gap`` from the ``anchor`` object's."""
         hx, hy = surface.half_size
-        to_surface = invert(surface.pose)
-        anchor_polygon = transform_points(
-            to_surface, np.column_stack([self.footprints[anchor].polygon, np.zeros(len(self.footprints[anchor].polygon))])
-        )[:, :2]
+        anchor_polygon = _transform_xy(invert(surface.pose), self.footprints[anchor].polygon)
         centre = anchor_polygon.mean(axis=0)
-        reach = np.linalg.norm(anchor_polygon - centre, axis=1).max() + np.linalg.norm(shape.hull, axis=1).max() + gap
+        reach = _radius(anchor_polygon, centre) + _radius(shape.hull, (0.0, 0.0)) + gap
         for _ in range(30):
-            direction = np.array([np.cos(angle := self.rng.uniform(-np.pi, np.pi)), np.sin(angle)])
+            angle = self.rng.uniform(-np.pi, np.pi)
+            direction = np.array([np.cos(angle), np.sin(angle)])
             yaw = self.rng.uniform(-np.pi, np.pi)
             low, high = 0.0, reach + 0.01
             for _ in range(14):  # the gap grows monotonically along the ray: bisect for it
@@ -472,7 +483,8 @@ class _Placer:
                 x = offset - hull[:, 0].min()
             pose = planar_pose(x, y, yaw)
             footprint = self._footprint(shape, pose)
-            inside = np.all(footprint.polygon >= 0.05) and np.all(footprint.polygon <= (width - 0.05, depth - 0.05))
+            polygon = footprint.polygon
+            inside = np.all(polygon >= 0.05) and np.all(polygon <= (width - 0.05, depth - 0.05))
             if inside and self.fits(footprint) and all(
                 polygon_gap(footprint.polygon, other) >= START_CLEARANCE for other in self.plan.obstacles
             ):
@@ -552,8 +564,8 @@ def spot_stances(world: World, point: Sequence[float], radii: Sequence[float] = 
     point = np.asarray(point, dtype=float)
     half = np.array([SPOT.body_length / 2 + clearance, SPOT.body_width / 2 + clearance])
     low, high = world.bounds[0, :2], world.bounds[1, :2]
-    obstacles = [(polygon, polygon.mean(axis=0), np.linalg.norm(polygon - polygon.mean(axis=0), axis=1).max())
-                 for polygon in _low_obstacles(world)]
+    obstacles = [(polygon, polygon.mean(axis=0)) for polygon in _low_obstacles(world)]
+    spot_radius = float(np.linalg.norm(half))
     stances = []
     for radius in radii:
         for angle in np.linspace(-np.pi, np.pi, directions, endpoint=False):
@@ -562,8 +574,8 @@ def spot_stances(world: World, point: Sequence[float], radii: Sequence[float] = 
             footprint = rectangle(pose, *half)
             if np.any(footprint < low) or np.any(footprint > high):
                 continue
-            if not any(np.linalg.norm(centre - xy) < reach + np.linalg.norm(half) and polygons_overlap(footprint, polygon)
-                       for polygon, centre, reach in obstacles):
+            near = (p for p, c in obstacles if np.linalg.norm(c - xy) < _radius(p, c) + spot_radius)
+            if not any(polygons_overlap(footprint, polygon) for polygon in near):
                 stances.append(pose)
     return stances
 
@@ -594,7 +606,8 @@ def _difficulty(value: Difficulty | str | None, name: str) -> Difficulty | None:
     try:
         return Difficulty(value)
     except ValueError:
-        raise ValueError(f"{name} must be one of {[d.value for d in Difficulty]} or None, got {value!r}") from None
+        known = [d.value for d in Difficulty]
+        raise ValueError(f"{name} must be one of {known} or None, got {value!r}") from None
 
 
 def _resolve(seed: int, target_label: str | None, object_difficulty: Difficulty | None,
@@ -602,6 +615,7 @@ def _resolve(seed: int, target_label: str | None, object_difficulty: Difficulty 
     """The target kind and placement difficulty, drawing those not given from the seed."""
     rng = np.random.default_rng([seed, 0])
     if target_label is not None:
+        target_label = " ".join(str(target_label).lower().split())
         if target_label not in OBJECT_KINDS:
             raise ValueError(f"unknown target_label {target_label!r}; known labels: {sorted(OBJECT_KINDS)}")
         kind = OBJECT_KINDS[target_label]
@@ -614,8 +628,13 @@ def _resolve(seed: int, target_label: str | None, object_difficulty: Difficulty 
     return kind, placement or list(Difficulty)[int(rng.integers(3))]
 
 
-def generate_room(seed: int, *, target_label: str | None = None, object_difficulty: Difficulty | str | None = None,
-                  placement: Difficulty | str | None = None) -> World:
+def generate_room(
+    seed: int,
+    *,
+    target_label: str | None = None,
+    object_difficulty: Difficulty | str | None = None,
+    placement: Difficulty | str | None = None,
+) -> World:
     """A furnished room with a target object of the asked kind / difficulty at the asked placement
     difficulty (each drawn from ``seed`` when not given), distractors, and a free start pose."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -663,11 +682,8 @@ def _build(rng: np.random.Generator, seed: int, kind: ObjectKind, placement: Dif
 
 # --- queries ------------------------------------------------------------------------------------
 
-_LABELS = re.compile(
-    r"\b(" + "|".join(re.escape(label).replace(r"\ ", r"\s+") for label in sorted(OBJECT_KINDS, key=len, reverse=True))
-    + r")(?:e?s)?\b",
-    re.IGNORECASE,
-)
+_LABEL_PATTERNS = tuple(re.escape(label).replace(r"\ ", r"\s+") for label in sorted(OBJECT_KINDS, key=len)[::-1])
+_LABELS = re.compile(r"\b(" + "|".join(_LABEL_PATTERNS) + r")(?:e?s)?\b", re.IGNORECASE)  # longest first
 _MODAL_FOLLOWERS = {"you", "i", "we", "it", "he", "she", "they", "the", "a", "an", "someone", "spot"}
 
 

@@ -50,6 +50,10 @@ CONNECTION_LOST = "connection lost"
 _RESOURCES = ("body", "arm", "gripper")  # one running command each; a new one supersedes it
 
 
+def _map_frame() -> np.ndarray:
+    return np.eye(4)
+
+
 def _as_pose(value, what: str) -> np.ndarray:
     """``value`` as a finite rigid 4x4 transform, or ValueError naming ``what``."""
     pose = np.asarray(value, dtype=float)
@@ -128,6 +132,7 @@ class SimSpot:
     # --- Robot protocol -------------------------------------------------------------------
 
     def state(self) -> RobotState:
+        """Current state; poses in the believed map frame."""
         with self._lock:
             physics = self._physics
             faults = tuple(self._faults) + (() if self._connected else (CONNECTION_LOST,))
@@ -144,10 +149,12 @@ class SimSpot:
             )
 
     def walk(self, waypoints: Sequence[np.ndarray]) -> CommandHandle:
+        """Walk through ``waypoints`` (only their x, y and heading: Spot stays on the floor)."""
         goals = [self._true_from_believed @ pose for pose in _as_poses(waypoints, "waypoints")]
         return self._start("walk", "body", lambda: WalkMotion(self._physics, goals, self._where))
 
     def move_hand(self, poses: Sequence[np.ndarray], duration: float | None = None) -> CommandHandle:
+        """Move the tool centre point through ``poses``; ``duration`` defaults to Spot's arm speed."""
         targets = [self._true_from_believed @ pose for pose in _as_poses(poses, "poses")]
         if duration is not None:
             duration = _positive(duration, "duration")
@@ -161,25 +168,30 @@ class SimSpot:
             times = segment_times(knots, HAND_SPEED, HAND_TURN_SPEED)
             total = duration if duration is not None else max(MIN_ARM_DURATION, times[-1])
             times = times * (total / times[-1]) if times[-1] > 0 else np.linspace(0.0, total, len(knots))
-            return ArmMotion(self._physics, TimedPath(knots, times), POSITION_CONTROL, lambda: np.eye(4))
+            return ArmMotion(self._physics, TimedPath(knots, times), POSITION_CONTROL, _map_frame)
 
         return self._start("move_hand", "arm", motion)
 
     def set_gripper(self, opening: float) -> CommandHandle:
+        """Open to ``opening`` metres, or close towards it and grip what the fingers meet."""
         if not (isinstance(opening, numbers.Real) and 0.0 <= opening <= GRIPPER_MAX_OPENING):
             raise ValueError(f"gripper opening must be in 0..{GRIPPER_MAX_OPENING} m, got {opening!r}")
         return self._start("set_gripper", "gripper", lambda: GripperMotion(self._physics, float(opening)))
 
     def stow_arm(self) -> CommandHandle:
+        """Fold the arm over the body in 1.5 s, keeping the grip (a joint move: not collision checked)."""
+
         def motion() -> Motion:
             physics = self._physics
-            knots = [physics.hand_in_body.copy(), STOWED_HAND_IN_BODY]
-            path = TimedPath(knots, [0.0, STOW_DURATION])
-            return ArmMotion(physics, path, POSITION_CONTROL, lambda: physics.body_pose, check_collisions=False, stows=True)
+            path = TimedPath([physics.hand_in_body.copy(), STOWED_HAND_IN_BODY], [0.0, STOW_DURATION])
+            body_frame = lambda: physics.body_pose  # noqa: E731
+            return ArmMotion(physics, path, POSITION_CONTROL, body_frame, check_collisions=False, stows=True)
 
         return self._start("stow_arm", "arm", motion)
 
     def impedance(self, command: ImpedanceCommand) -> CommandHandle:
+        """Follow ``command.trajectory`` compliantly: contact stops the hand, the spring force
+        (translational stiffness) stalls it beyond ``max_force``; damping is checked, not simulated."""
         targets = [self._true_from_believed @ p for p in _as_poses(command.trajectory, "command.trajectory")]
         stiffness = _as_vector(command.stiffness, 6, "command.stiffness")
         _as_vector(command.damping, 6, "command.damping")
@@ -190,11 +202,12 @@ class SimSpot:
         def motion() -> Motion:
             knots = [self._physics.hand_pose, *targets]
             times = np.linspace(0.0, duration, len(knots))
-            return ArmMotion(self._physics, TimedPath(knots, times), compliance, lambda: np.eye(4))
+            return ArmMotion(self._physics, TimedPath(knots, times), compliance, _map_frame)
 
         return self._start("impedance", "arm", motion)
 
     def capture_hand(self) -> RgbdCapture:
+        """Render the hand camera (simulated) at the current robot time; no robot time passes."""
         with self._lock:
             if not self._connected:
                 raise RobotError(f"capture_hand: {CONNECTION_LOST}")
@@ -210,6 +223,7 @@ class SimSpot:
             )
 
     def stop(self) -> None:
+        """Cancel every command ("stopped"); the robot stands where it is."""
         with self._lock:
             self._end_all(CommandStatus.CANCELLED, "stopped")
 

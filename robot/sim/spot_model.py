@@ -74,8 +74,9 @@ class GripperModel:
         """Every box of the gripper at ``hand_pose`` with the given opening."""
         return [*self.finger_boxes(hand_pose, opening), self.palm_box(hand_pose)]
 
-    def pad_points(self, hand_pose: np.ndarray, opening: float, side: int, rows: int = 5, cols: int = 3) -> np.ndarray:
-        """A grid of points (rows * cols, 3) on the inner face of finger ``side`` (+1 or -1), map frame."""
+    def pad_points(self, hand_pose: np.ndarray, opening: float, side: int, rows: int, cols: int) -> np.ndarray:
+        """A grid of points (rows * cols, 3, row-major from the tip) on the inner face of finger
+        ``side`` (+1 or -1), map frame."""
         inset = 1e-3
         xs = np.linspace(self.tip_overhang - inset, self.tip_overhang - self.finger_length + inset, rows)
         zs = np.linspace(-self.finger_height / 2 + inset, self.finger_height / 2 - inset, cols)

@@ -31,6 +31,7 @@ class SpotPhysics:
         self.grip: Grip | None = None
         self.arm_stowed = True
         self._slip_rng = slip_rng
+        self._slipped: set[str] = set()  # slipped out while the fingers closed through it
 
     @property
     def hand_pose(self) -> np.ndarray:
@@ -50,8 +51,13 @@ class SpotPhysics:
         return self.collider.first_penetrated([footprint_box(body_pose)], self._excluded())
 
     def hand_blocker(self, hand_pose: np.ndarray) -> str | None:
-        """The body the gripper (at its current opening) would penetrate at ``hand_pose``, or None."""
-        return self.collider.first_penetrated(GRIPPER.boxes(hand_pose, self.opening), self._excluded())
+        """The body the gripper (at its current opening) would penetrate at ``hand_pose``, or None.
+
+        A body that just slipped out of the fingers is ignored until the gripper has left it.
+        """
+        boxes = GRIPPER.boxes(hand_pose, self.opening)
+        self._slipped = {name for name in self._slipped if self.collider.penetrates(boxes, name)}
+        return self.collider.first_penetrated(boxes, self._excluded() + tuple(self._slipped))
 
     def move_body(self, body_pose: np.ndarray) -> str | None:
         """Put the body at ``body_pose``, carrying the hand along; return what blocks it instead."""
@@ -77,7 +83,8 @@ class SpotPhysics:
 
     def _follow(self, hand_pose: np.ndarray) -> np.ndarray | None:
         allowed = self.grip.follow(self.world, hand_pose)
-        if allowed is None:  # slipped out of the fingers
+        if allowed is None:  # slipped out of the fingers, which close through where it was
+            self._slipped.add(self.grip.body)
             self.release()
             self.opening = 0.0
         return allowed

@@ -52,13 +52,16 @@ class FakeOpenMask3D(BaseHTTPRequestHandler):
         mode = self.server.mode
         if mode == "slow":
             self.server.release.wait(5)
-        if mode in ("none", "timeout", "error"):
-            status = {"none": 204, "timeout": 408, "error": 500}[mode]
-            self._reply(status, json.dumps({"error": "mask3d crashed on the scene"}).encode() if status != 204 else b"")
+        if mode == "none":
+            self._reply(204, b"")
+            return
+        if mode in ("timeout", "error"):
+            self._reply(408 if mode == "timeout" else 500, b'{"error": "mask3d crashed on the scene"}')
             return
         masks = (self.server.rng.random((num_points, NUM_MASKS)) < 0.4).astype(np.uint8)
         features = self.server.rng.normal(size=(NUM_MASKS, CLIP_DIM)).astype(np.float32)
-        files = {"scene_MASKS.npy": masks.T if mode == "transposed" else masks, "clip_features.npy": features}
+        files = {"scene_MASKS.npy": masks.T if mode == "transposed" else masks}
+        files["clip_features.npy"] = features
         if mode == "no-features":
             del files["clip_features.npy"]
         self.server.sent = (masks, features)
@@ -85,6 +88,10 @@ def _zip_arrays(arrays: dict[str, np.ndarray]) -> bytes:
     return buffer.getvalue()
 
 
+def endpoint(port: int) -> str:
+    return f"http://127.0.0.1:{port}/openmask/save_and_predict"
+
+
 @pytest.fixture
 def server():
     httpd = ThreadingHTTPServer(("127.0.0.1", 0), FakeOpenMask3D)
@@ -102,7 +109,7 @@ def server():
 
 @pytest.fixture
 def client(server):
-    return OpenMaskClient(url=f"http://127.0.0.1:{server.server_port}/openmask/save_and_predict", timeout_s=10)
+    return OpenMaskClient(url=endpoint(server.server_port), timeout_s=10)
 
 
 @pytest.fixture
@@ -110,11 +117,13 @@ def scan_folder(tmp_path):
     """A real scan's folder: points and the raw frames OpenMask3D needs, plus stale outputs."""
     folder = tmp_path / "room"
     rng = np.random.default_rng(2)
-    rows = "\n".join(f"{x:.4f} {y:.4f} {z:.4f} 128 64 32" for x, y, z in rng.uniform(0, 2, (NUM_POINTS, 3)))
+    xyz = rng.uniform(0, 2, (NUM_POINTS, 3))
+    rows = "\n".join(f"{x:.4f} {y:.4f} {z:.4f} 128 64 32" for x, y, z in xyz)
     folder.mkdir()
     (folder / "scene.ply").write_text(
-        f"ply\nformat ascii 1.0\nelement vertex {NUM_POINTS}\nproperty float x\nproperty float y\n"
-        f"property float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n{rows}\n"
+        f"ply\nformat ascii 1.0\nelement vertex {NUM_POINTS}\n"
+        "property float x\nproperty float y\nproperty float z\n"
+        f"property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n{rows}\n"
     )
     for frame_file in ("color/0.jpg", "depth/0.png", "intrinsic/intrinsic_color.txt", "pose/0.txt"):
         (folder / frame_file).parent.mkdir(exist_ok=True)
@@ -172,7 +181,9 @@ def test_scene_name_defaults_to_the_folder_name(client, server, scan_folder):
         ("no-features", OpenMaskError, r"reply lacks \['clip_features.npy'\]"),
     ],
 )
-def test_server_failures_raise_and_leave_the_scan_as_it_was(client, server, scan_folder, mode, error, message):
+def test_server_failures_raise_and_leave_the_scan_as_it_was(
+    client, server, scan_folder, mode, error, message
+):
     server.mode = mode
 
     with pytest.raises(error, match=message):
@@ -183,7 +194,7 @@ def test_server_failures_raise_and_leave_the_scan_as_it_was(client, server, scan
 
 def test_a_server_slower_than_the_client_timeout(server, scan_folder):
     server.mode = "slow"
-    client = OpenMaskClient(url=f"http://127.0.0.1:{server.server_port}/openmask/save_and_predict", timeout_s=0.3)
+    client = OpenMaskClient(url=endpoint(server.server_port), timeout_s=0.3)
 
     with pytest.raises(OpenMaskTimeout, match="within 0.3 s"):
         client.segment(scan_folder)
@@ -193,7 +204,7 @@ def test_no_server_listening(scan_folder):
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
-    client = OpenMaskClient(url=f"http://127.0.0.1:{port}/openmask/save_and_predict", timeout_s=5)
+    client = OpenMaskClient(url=endpoint(port), timeout_s=5)
 
     with pytest.raises(OpenMaskError, match="cannot reach OpenMask3D .*is its server running"):
         client.segment(scan_folder)
@@ -205,7 +216,8 @@ def test_a_folder_without_the_raw_frames_is_refused_before_uploading(client, ser
             file.unlink()
         (scan_folder / frames).rmdir()
 
-    with pytest.raises(ScanError, match=r"OpenMask3D needs scene.ply, color, depth, intrinsic, pose; missing \['color', 'pose'\]"):
+    expected = r"needs scene.ply, color, depth, intrinsic, pose; missing \['color', 'pose'\]"
+    with pytest.raises(ScanError, match=expected):
         client.segment(scan_folder)
     assert server.requests == []
 

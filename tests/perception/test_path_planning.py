@@ -44,7 +44,7 @@ def route(start: np.ndarray, waypoints: list[np.ndarray], step: float = 0.01) ->
 
 
 def test_the_path_walks_around_the_table_and_ends_exactly_at_the_goal(room_map):
-    waypoints = plan_path(START, BEHIND_TABLE, room_map)
+    waypoints = plan_path(START, BEHIND_TABLE, room_map, final_approach=0.0, clearance=0.1)
 
     assert len(waypoints) >= 2 and np.array_equal(waypoints[-1], BEHIND_TABLE)
     along = route(START, waypoints)
@@ -66,7 +66,7 @@ def test_the_obstacle_map_of_body_planning_leads_to_the_best_body_pose(room, roo
 
 
 def test_intermediate_waypoints_head_along_the_path(room_map):
-    waypoints = plan_path(START, BEHIND_TABLE, room_map)
+    waypoints = plan_path(START, BEHIND_TABLE, room_map, final_approach=0.0)
 
     previous = START[:2, 3]
     for waypoint in waypoints[:-1]:
@@ -79,7 +79,7 @@ def test_intermediate_waypoints_head_along_the_path(room_map):
 
 def test_a_free_straight_line_is_a_single_waypoint(room_map):
     goal = planar_pose(1.5, 5.5, 0.0, 0.52)
-    waypoints = plan_path(planar_pose(1.5, 1.5, 0.0, 0.52), goal, room_map)
+    waypoints = plan_path(planar_pose(1.5, 1.5, 0.0, 0.52), goal, room_map, final_approach=0.0)
 
     assert len(waypoints) == 1 and np.array_equal(waypoints[0], goal)
 
@@ -107,7 +107,7 @@ def test_a_walled_in_goal_fails_clearly():
                        ((4.0, 4.0, 0.0), (4.05, 6.0, 1.0)), ((5.95, 4.0, 0.0), (6.0, 6.0, 1.0))])
 
     with pytest.raises(NoPathError, match=r"no path from \[1.0, 1.0\] to \[5.0, 5.0\]: the goal is cut off"):
-        plan_path(planar_pose(1.0, 1.0, 0.0, 0.52), planar_pose(5.0, 5.0, 0.0, 0.52), pen)
+        plan_path(planar_pose(1.0, 1.0, 0.0, 0.52), planar_pose(5.0, 5.0, 0.0, 0.52), pen, final_approach=0.0)
 
 
 @pytest.mark.parametrize(
@@ -150,3 +150,13 @@ def test_a_prebuilt_grid_gives_the_same_path(room_map):
 def test_bad_poses_are_named(room_map):
     with pytest.raises(ValueError, match="goal_pose must be a finite 4x4 pose"):
         plan_path(START, np.eye(3), room_map)
+
+
+def test_the_last_stretch_walks_straight_in_along_the_goal_heading(room_map):
+    waypoints = plan_path(START, BEHIND_TABLE, room_map)
+    before, goal = waypoints[-2], waypoints[-1]
+    assert np.allclose(goal, BEHIND_TABLE)
+    assert np.allclose(before[:3, :3], goal[:3, :3])  # no turning on the way in
+    step = goal[:2, 3] - before[:2, 3]
+    assert np.isclose(np.linalg.norm(step), 0.6)
+    assert np.allclose(step / np.linalg.norm(step), goal[:2, 0])  # forwards along the heading

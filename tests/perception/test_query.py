@@ -56,7 +56,7 @@ def scan(tmp_path_factory):
     blobs = [rng.normal(centre, 0.05, size=(count, 3)) for _, centre, count in OBJECTS]
     unseen_blob = rng.normal((2.5, -2.5, 0.3), 0.05, size=(100, 3))
     points = np.vstack([floor, *blobs, unseen_blob])
-    owner = np.concatenate([np.full(2000, -1)] + [np.full(len(b), i) for i, b in enumerate(blobs)] + [np.full(100, UNSEEN)])
+    owner = np.repeat(np.arange(-1, UNSEEN + 1), [2000] + [count for _, _, count in OBJECTS] + [100])
     masks = (owner[:, None] == np.arange(UNSEEN + 1)).astype(np.uint8)
 
     # A mask's feature is the mean of its views' unit embeddings: shorter than 1, slightly noisy.

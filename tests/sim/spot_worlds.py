@@ -27,7 +27,8 @@ def cylinder_part(radius: float, height: float, color=GREEN) -> Part:
 
 
 def floor() -> Body:
-    return Body("floor", "floor", Category.STRUCTURE, [box_part((20, 20, 0.1), GREY)], make_pose(translation=(0, 0, -0.05)))
+    pose = make_pose(translation=(0, 0, -0.05))  # its top is the plane z = 0
+    return Body("floor", "floor", Category.STRUCTURE, [box_part((20, 20, 0.1), GREY)], pose)
 
 
 def table(x: float = TABLE_X, y: float = 0.0) -> Body:

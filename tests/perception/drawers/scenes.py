@@ -59,7 +59,7 @@ def _knob(scene: Scene, x: float, z: float, size: float = 0.03, proud: float = 0
 
 def cabinet(handles=("bar", "bar", "knob"), *, cup_drawer: int | None = None, x_offset: float = 0.0) -> Scene:
     """A 0.84 x 0.96 m cabinet with three 0.8 m wide drawers (1 cm gaps) in front of a wall on a floor;
-    drawer i (from the bottom) has the handle ``handles[i]``; ``cup_drawer`` gets a 12 x 4 cm, 1.8 cm
+    drawer i (from the bottom) has the handle ``handles[i]`` ("bar", "knob" or "none"); ``cup_drawer`` gets a 12 x 4 cm, 1.8 cm
     deep recessed cup handle instead."""
     scene = Scene(cuboids=[
         Cuboid((-3.0, -3.0, -0.02), (3.0, 1.0, 0.0), (120, 110, 100)),  # floor
@@ -80,7 +80,8 @@ def cabinet(handles=("bar", "bar", "knob"), *, cup_drawer: int | None = None, x_
             scene.handle_centres.append(np.array([x, FRONT_Y + deep, zc]))
             continue
         scene.cuboids.append(Cuboid((x0, FRONT_Y, z0), (x1, 0.0, z1), (210, 190, 160)))
-        (_bar if kind == "bar" else _knob)(scene, x, zc)
+        if kind != "none":
+            (_bar if kind == "bar" else _knob)(scene, x, zc)
     return scene
 
 
@@ -127,6 +128,25 @@ def render(scene: Scene, pose: np.ndarray, *, noise: float = 0.0, dropout: float
         time=0.0,
         simulated=True,
     )
+
+
+def render_plane(normal, point, pose: np.ndarray, *, noise: float = 0.0, outliers: float = 0.0, seed: int = 0,
+                 intrinsics: CameraIntrinsics = INTRINSICS) -> RgbdCapture:
+    """A capture of the infinite plane through ``point`` with ``normal`` (map frame), Gaussian depth noise
+    of ``noise`` metres and an ``outliers`` share of pixels at uniformly random depths in [0.3, 3] m."""
+    k = intrinsics
+    u, v = np.meshgrid(np.arange(k.width), np.arange(k.height))
+    rays = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones_like(u, float)], axis=-1)
+    normal = np.asarray(normal, float)
+    along = (rays @ pose[:3, :3].T) @ normal
+    with np.errstate(divide="ignore"):
+        depth = (np.asarray(point, float) - pose[:3, 3]) @ normal / along
+    depth[~np.isfinite(depth) | (depth <= 0)] = 0.0
+    rng = np.random.default_rng(seed)
+    depth = np.where(depth > 0, depth + rng.normal(0.0, noise, depth.shape), 0.0)
+    wild = rng.random(depth.shape) < outliers
+    depth[wild] = rng.uniform(0.3, 3.0, int(wild.sum()))
+    return RgbdCapture(np.zeros((k.height, k.width, 3), np.uint8), depth.astype(np.float32), k, pose, 0.0, True)
 
 
 def image_box(corners: tuple[np.ndarray, np.ndarray], pose: np.ndarray, intrinsics: CameraIntrinsics = INTRINSICS) -> np.ndarray:

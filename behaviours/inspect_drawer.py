@@ -1,0 +1,121 @@
+"""Leaves that look into an open drawer for the queried object and report where it is."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import py_trees
+from py_trees.common import Access, Status
+
+from behaviours import keys
+from behaviours.skill import Compute, Skill
+from perception.geometry import backproject, transform_points
+from perception.viewpoints import inspection_pose
+
+
+@dataclass(frozen=True)
+class Finding:
+    """The object seen in a drawer: which drawer, the object's 3D position, the detector's score."""
+
+    query: str
+    drawer_handle: np.ndarray
+    position: np.ndarray
+    score: float
+
+    def describe(self) -> str:
+        x, y, z = self.position
+        return f"'{self.query}' is in the drawer with its handle at {np.round(self.drawer_handle, 2).tolist()}, at ({x:.2f}, {y:.2f}, {z:.2f})"
+
+
+def object_position(capture, box) -> np.ndarray | None:
+    """Map-frame position of a detection: its box centre back-projected with the box's median depth."""
+    x0, y0, x1, y1 = (int(round(v)) for v in box)
+    depth = capture.depth[max(y0, 0):max(y1, y0 + 1), max(x0, 0):max(x1, x0 + 1)]
+    valid = depth[depth > 0]
+    if valid.size == 0:
+        return None
+    centre = np.array([[(x0 + x1) / 2.0, (y0 + y1) / 2.0]])
+    point = backproject(capture.intrinsics, centre, np.array([np.median(valid)]))
+    return transform_points(capture.camera_pose, point)[0]
+
+
+class InspectDrawer(Skill):
+    """Holds the hand camera over the open drawer (pitched down about 55 degrees), runs the
+    zero-shot detector for the query, and writes a :class:`Finding` (or None)."""
+
+    def __init__(self, name: str = "inspect drawer", *, threshold: float = 0.5,
+                 query_key: str = keys.QUERY, drawer_key: str = keys.DRAWER,
+                 opening_key: str = keys.OPENING, finding_key: str = keys.FINDING):
+        super().__init__(name, reads={"query": query_key, "drawer": drawer_key, "opening": opening_key},
+                         writes={"finding": finding_key})
+        self.threshold = threshold
+
+    def steps(self):
+        query, drawer = self.require("query"), self.require("drawer")
+        opening = float(self.require("opening"))
+        self.write("finding", None)
+        handle = drawer.handle_position + opening * drawer.axis
+        yield self.robot.move_hand([inspection_pose(handle, drawer.axis, opening)])
+        capture = self.robot.capture_hand()
+        detector = yield Compute(self.resources.perception.get, ("zero_shot",))
+        detections = yield Compute(detector.detect, (capture.color, [query]), {"threshold": self.threshold})
+        self.recorder.camera("world/hand_camera", capture.intrinsics, capture.camera_pose)
+        self.recorder.image("world/hand_camera/color", capture.color)
+        self.recorder.depth("world/hand_camera/depth", capture.depth)
+        if detections:
+            self.recorder.boxes2d("world/hand_camera/color/inspection", np.array([d.box for d in detections]),
+                                  labels=[f"{d.query} {d.score:.2f}" for d in detections])
+        for detection in detections:
+            position = object_position(capture, detection.box)
+            if position is not None:
+                finding = Finding(query, drawer.handle_position.copy(), position, detection.score)
+                self.write("finding", finding)
+                self.recorder.points("world/finding", position[None], colors=[255, 220, 0], radii=0.03)
+                self.feedback_message = f"saw '{query}' (score {detection.score:.2f})"
+                return
+        self.feedback_message = f"no '{query}' in this drawer"
+
+
+class ObjectInThisDrawer(py_trees.behaviour.Behaviour):
+    """SUCCESS (and the finding recorded as the search's result) if inspection saw the object."""
+
+    def __init__(self, name: str = "object in this drawer?", *, finding_key: str = keys.FINDING,
+                 found_key: str = keys.FOUND):
+        super().__init__(name=name)
+        self.finding_key, self.found_key = finding_key, found_key
+        self.board = self.attach_blackboard_client(name=name)
+        self.board.register_key(key=finding_key, access=Access.READ)
+        self.board.register_key(key=found_key, access=Access.WRITE)
+
+    def update(self) -> Status:
+        finding = self.board.get(self.finding_key) if self.board.exists(self.finding_key) else None
+        if finding is None:
+            self.feedback_message = "not in this drawer"
+            return Status.FAILURE
+        self.board.set(self.found_key, finding)
+        self.feedback_message = finding.describe()
+        return Status.SUCCESS
+
+
+class ReportNotFound(py_trees.behaviour.Behaviour):
+    """Always FAILURE, saying that no drawer held the object and what happened at each cabinet."""
+
+    def __init__(self, name: str = "report not found", *, drawers_key: str = keys.DRAWERS,
+                 log_key: str = keys.SEARCH_LOG):
+        super().__init__(name=name)
+        self.drawers_key, self.log_key = drawers_key, log_key
+        self.board = self.attach_blackboard_client(name=name)
+        self.board.register_key(key=drawers_key, access=Access.READ)
+        self.board.register_key(key=log_key, access=Access.READ)
+
+    def update(self) -> Status:
+        drawers = self.board.get(self.drawers_key) if self.board.exists(self.drawers_key) else []
+        log = self.board.get(self.log_key) if self.board.exists(self.log_key) else []
+        cabinets = "; ".join(f"cabinet {i}: {note}" for i, note in enumerate(log))
+        if not drawers:
+            self.feedback_message = f"no drawer was detected on any cabinet ({cabinets})"
+        else:
+            self.feedback_message = (f"the object is in none of the {len(drawers)} drawer(s) tried "
+                                     f"({cabinets})")
+        return Status.FAILURE

@@ -1,0 +1,112 @@
+"""Leaves that look at a cabinet: plan viewpoints, detect drawers and handles in a view, fuse views."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from behaviours import keys
+from behaviours.skill import Compute, Skill
+from perception.body_planning import ObstacleMap, plan_body_poses
+from perception.drawers import fuse_detections
+from perception.drawers.view import DrawerView, drawers_in_view
+from perception.viewpoints import hand_look_at, plan_viewpoints
+
+VIEW_RADII = (1.75, 2.0, 2.25)  # the reference code's rings for drawer views
+VIEWS_PER_RING = 64
+
+
+def _plan_views(cabinet, scan, count: int):
+    obstacles = ObstacleMap.from_scan(scan.points, exclude=cabinet.point_indices)
+    candidates = plan_body_poses(cabinet.points, obstacles, radii=VIEW_RADII, per_ring=VIEWS_PER_RING)
+    return [candidates[i].pose for i in plan_viewpoints(candidates, count)]
+
+
+class PlanViewpoints(Skill):
+    """Valid body poses around the cabinet (rings at 1.75-2.25 m), picked by farthest-point sampling."""
+
+    def __init__(self, name: str = "plan viewpoints", *, count: int = 3,
+                 cabinet_key: str = keys.CABINET, scan_key: str = keys.SCAN,
+                 views_key: str = keys.VIEWS, sightings_key: str = keys.SIGHTINGS):
+        super().__init__(name, reads={"cabinet": cabinet_key, "scan": scan_key},
+                         writes={"views": views_key, "sightings": sightings_key})
+        self.count = count
+
+    def steps(self):
+        views = yield Compute(_plan_views, (self.require("cabinet"), self.require("scan"), self.count))
+        self.write("views", views)
+        self.write("sightings", [])
+        self.recorder.poses("world/views", np.stack(views), length=0.4)
+        self.feedback_message = f"{len(views)} viewpoint(s)"
+
+
+def _detect(detector, capture, seed: int) -> DrawerView:
+    return drawers_in_view(capture, detector.detect(capture), seed=seed)
+
+
+def log_view(recorder, path: str, capture, view: DrawerView) -> None:
+    """The capture with drawer and handle boxes, and the matched pairs, for the viewer."""
+    recorder.camera(path, capture.intrinsics, capture.camera_pose)
+    recorder.image(f"{path}/color", capture.color)
+    recorder.depth(f"{path}/depth", capture.depth)
+    for kind in ("drawer", "handle"):
+        found = [d for d in view.detections if d.name == kind]
+        if found:
+            recorder.boxes2d(f"{path}/color/{kind}s", np.array([d.box for d in found]),
+                             labels=[f"{kind} {d.confidence:.2f}" for d in found])
+    if view.estimates:
+        recorder.arrows(f"world/drawers/{path.rsplit('/', 1)[-1]}",
+                        np.array([e.handle_position for e in view.estimates]),
+                        np.array([0.2 * e.axis for e in view.estimates]))
+
+
+class DetectDrawers(Skill):
+    """Points the hand camera at the cabinet, captures, detects drawers and handles, matches them
+    (Hungarian on IoA) and adds each matched drawer's 3D estimate to the sightings."""
+
+    def __init__(self, name: str = "detect drawers", *, cabinet_key: str = keys.CABINET,
+                 sightings_key: str = keys.SIGHTINGS):
+        super().__init__(name, reads={"cabinet": cabinet_key, "sightings": sightings_key},
+                         writes={"sightings": sightings_key})
+        self.views = 0
+
+    def steps(self):
+        cabinet = self.require("cabinet")
+        hand = hand_look_at(self.robot.state().body_pose, cabinet.centroid, extension=0.45)
+        yield self.robot.move_hand([hand])
+        capture = self.robot.capture_hand()
+        detector = yield Compute(self.resources.perception.get, ("drawer_detector",))
+        view = yield Compute(_detect, (detector, capture, self.views))
+        self.views += 1
+        self.write("sightings", list(self.read("sightings", [])) + list(view.estimates))
+        log_view(self.recorder, "world/hand_camera", capture, view)
+        self.feedback_message = (f"{len(view.drawers)} drawer(s), {len(view.handles)} handle(s), "
+                                 f"{len(view.estimates)} with an axis")
+        if view.problems:
+            self.feedback_message += f"; {'; '.join(view.problems)}"
+
+
+class FuseDrawers(Skill):
+    """Clusters this cabinet's sightings in 3D (DBSCAN on handle positions) into drawers and adds
+    them to the drawers to open. A cabinet with no detectable drawer is noted, not an error."""
+
+    def __init__(self, name: str = "fuse drawers", *, eps: float = 0.1,
+                 sightings_key: str = keys.SIGHTINGS, drawers_key: str = keys.DRAWERS,
+                 log_key: str = keys.SEARCH_LOG):
+        super().__init__(name, reads={"sightings": sightings_key, "drawers": drawers_key, "log": log_key},
+                         writes={"drawers": drawers_key, "log": log_key})
+        self.eps = eps
+
+    def steps(self):
+        sightings = self.read("sightings", [])
+        fused = fuse_detections(sightings, eps=self.eps)
+        drawers = list(self.read("drawers", [])) + fused
+        self.write("drawers", drawers)
+        note = (f"{len(fused)} drawer(s) from {len(sightings)} sighting(s)" if fused
+                else "no detectable drawer on this cabinet")
+        self.write("log", list(self.read("log", [])) + [note])
+        if fused:
+            self.recorder.arrows("world/drawers/fused", np.array([d.handle_position for d in fused]),
+                                 np.array([0.3 * d.axis for d in fused]),
+                                 labels=[f"drawer {len(drawers) - len(fused) + i}" for i in range(len(fused))])
+        self.feedback_message = note
+        yield from ()

@@ -1,0 +1,149 @@
+"""Leaves that open and close a drawer: where to stand, refine the axis, impedance pull, push closed."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from behaviours import keys
+from behaviours.skill import CommandFailed, Compute, Skill, SkillFailure
+from perception.drawers.axis import DrawerEstimate, RefinementRejected, refine
+from perception.drawers.view import drawers_in_view
+from perception.geometry import frame_from_x_axis, make_pose, unit
+from perception.viewpoints import hand_look_at
+from robot.interface import SPOT, ImpedanceCommand
+
+STAND_OFF = 1.0  # metres in front of the handle (the reference code's distance)
+APPROACH = 0.1  # pre-grasp distance in front of the handle
+PULL = 0.3  # how far a pull goes
+PULL_STIFFNESS = (100.0, 0.0, 0.0, 60.0, 30.0, 30.0)  # compliant across the axis: the rail guides
+PUSH_STIFFNESS = (300.0, 0.0, 0.0, 60.0, 30.0, 30.0)
+DAMPING = (2.5, 2.5, 2.5, 1.0, 1.0, 1.0)
+PULL_DURATION = 6.0
+MIN_OPENING = 0.08  # a pull that moved the drawer less than this did not open it
+
+
+def horizontal(axis: np.ndarray) -> np.ndarray:
+    return unit(np.array([axis[0], axis[1], 0.0]))
+
+
+def handle_grasp_pose(drawer: DrawerEstimate, offset: float = 0.0) -> np.ndarray:
+    """Hand pose grasping the handle from the front, fingers closing vertically, ``offset`` metres
+    out along the pull axis."""
+    approach = -drawer.axis
+    rotation = frame_from_x_axis(approach, up=np.cross(approach, [0.0, 0.0, 1.0]))
+    return make_pose(rotation, drawer.handle_position + offset * drawer.axis)
+
+
+class PlanDrawerStand(Skill):
+    """Writes the body pose ``STAND_OFF`` in front of the drawer, facing it along its axis."""
+
+    def __init__(self, name: str = "plan drawer stand", *, drawer_key: str = keys.DRAWER,
+                 obstacles_key: str = keys.OBSTACLES, stand_key: str = keys.DRAWER_STAND):
+        super().__init__(name, reads={"drawer": drawer_key, "obstacles": obstacles_key},
+                         writes={"stand": stand_key})
+
+    def steps(self):
+        drawer = self.require("drawer")
+        floor = self.require("obstacles").floor_height
+        out = horizontal(drawer.axis)
+        position = drawer.handle_position + STAND_OFF * out
+        position[2] = floor + SPOT.body_height
+        self.write("stand", make_pose(frame_from_x_axis(-out), position))
+        self.feedback_message = f"stand at ({position[0]:.2f}, {position[1]:.2f})"
+        yield from ()
+
+
+class RefineAxis(Skill):
+    """Looks at the handle from close up (two views), re-estimates handle and axis, and keeps a
+    refinement only if its handle is within ``max_shift`` of the estimate (else keeps the estimate)."""
+
+    def __init__(self, name: str = "refine axis", *, max_shift: float = 0.1,
+                 drawer_key: str = keys.DRAWER):
+        super().__init__(name, reads={"drawer": drawer_key}, writes={"drawer": drawer_key})
+        self.max_shift = max_shift
+
+    def steps(self):
+        drawer = self.require("drawer")
+        detector = yield Compute(self.resources.perception.get, ("drawer_detector",))
+        body = self.robot.state().body_pose
+        notes = []
+        for index, height in enumerate((0.25, 0.4)):
+            look = hand_look_at(body, drawer.handle_position, hand_height=height, extension=0.35)
+            yield self.robot.move_hand([look])
+            capture = self.robot.capture_hand()
+            view = yield Compute(drawers_in_view, (capture, detector.detect(capture)), {"seed": index})
+            if not view.estimates:
+                notes.append(f"view {index}: no drawer with a handle")
+                continue
+            nearest = min(view.estimates, key=lambda e: np.linalg.norm(e.handle_position - drawer.handle_position))
+            try:
+                drawer = refine(drawer, nearest, self.max_shift)
+                notes.append(f"view {index}: refined")
+            except RefinementRejected as rejected:
+                notes.append(f"view {index}: rejected ({rejected})")
+        self.write("drawer", drawer)
+        self.recorder.arrows("world/drawers/refined", drawer.handle_position[None], 0.3 * drawer.axis[None])
+        self.feedback_message = "; ".join(notes)
+
+
+class ImpedancePull(Skill):
+    """Grasps the handle and pulls it along the axis with an impedance command that is compliant
+    across the axis; writes how far the drawer opened, fails if it did not open."""
+
+    def __init__(self, name: str = "impedance pull", *, drawer_key: str = keys.DRAWER,
+                 opening_key: str = keys.OPENING):
+        super().__init__(name, reads={"drawer": drawer_key}, writes={"opening": opening_key})
+
+    def steps(self):
+        drawer = self.require("drawer")
+        self.write("opening", 0.0)
+        yield self.robot.set_gripper(0.1)
+        yield self.robot.move_hand([handle_grasp_pose(drawer, APPROACH), handle_grasp_pose(drawer)])
+        yield self.robot.set_gripper(0.0)
+        if not self.robot.state().holding:
+            yield self.robot.set_gripper(0.1)
+            yield self.robot.move_hand([handle_grasp_pose(drawer, APPROACH)])
+            raise SkillFailure("the gripper missed the handle")
+        start = self.robot.state().hand_pose[:3, 3]
+        pull = ImpedanceCommand(
+            trajectory=(handle_grasp_pose(drawer), handle_grasp_pose(drawer, PULL)),
+            stiffness=PULL_STIFFNESS, damping=DAMPING, duration=PULL_DURATION)
+        stalled = ""
+        try:
+            yield self.robot.impedance(pull)
+        except CommandFailed as failure:  # the hand may still have opened it part of the way
+            stalled = f" ({failure.reason})"
+        opening = float((self.robot.state().hand_pose[:3, 3] - start) @ drawer.axis)
+        self.write("opening", max(opening, 0.0))
+        yield self.robot.set_gripper(0.1)
+        back = self.robot.state().hand_pose @ make_pose(translation=(-APPROACH, 0.0, 0.0))
+        yield self.robot.move_hand([back])
+        if opening < MIN_OPENING:
+            raise SkillFailure(f"the drawer did not open: it moved {opening:.3f} m{stalled}")
+        self.feedback_message = f"opened {opening:.2f} m"
+
+
+class CloseDrawer(Skill):
+    """Pushes an opened drawer closed with the gripper shut (nothing to do if it is closed)."""
+
+    def __init__(self, name: str = "close drawer", *, drawer_key: str = keys.DRAWER,
+                 opening_key: str = keys.OPENING):
+        super().__init__(name, reads={"drawer": drawer_key, "opening": opening_key},
+                         writes={"opening": opening_key})
+
+    def steps(self):
+        opening = float(self.read("opening", 0.0) or 0.0)
+        if opening <= 0.0:
+            self.feedback_message = "drawer is closed"
+            return
+        drawer = self.require("drawer")
+        yield self.robot.set_gripper(0.0)
+        front = handle_grasp_pose(drawer, opening + APPROACH)
+        yield self.robot.move_hand([front])
+        push = ImpedanceCommand(
+            trajectory=(front, handle_grasp_pose(drawer, -0.02)),
+            stiffness=PUSH_STIFFNESS, damping=DAMPING, duration=PULL_DURATION)
+        yield self.robot.impedance(push)
+        yield self.robot.stow_arm()
+        self.write("opening", 0.0)
+        self.feedback_message = f"pushed closed ({opening:.2f} m)"

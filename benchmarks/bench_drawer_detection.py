@@ -1,0 +1,155 @@
+"""Benchmark of drawer and handle perception: speed and accuracy on synthetic RGB-D cabinets.
+
+Renders cabinets (three drawers, bar / knob / cup handles) from random viewpoints with the test suite's
+numpy ray caster (tests/perception/drawers/scenes.py), then times and scores the geometric detector,
+Hungarian matching, the RANSAC pull axis and fusion, and times YOLO inference with a yolov8n-sized
+DoorDetect model of random weights (speed only: no trained weights exist here).
+
+    cd /work/main && .venv/bin/python benchmarks/bench_drawer_detection.py [--views 40] [--no-yolo]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from perception.drawers import (  # noqa: E402
+    GeometricDrawerDetector,
+    estimate_drawer,
+    fuse_detections,
+    match_handles_to_drawers,
+)
+from perception.drawers.axis import drawer_axis  # noqa: E402
+from tests.perception.drawers.scenes import OUT_OF_CABINET, cabinet, camera_pose, image_box, iou, render  # noqa: E402
+
+HANDLE_SETS = [("bar", "bar", "knob"), ("knob", "bar", "bar"), ("bar", "bar", "bar")]
+
+
+def random_view(rng: np.random.Generator):
+    """A scene and camera: 1.2-2.2 m away, within +-35 degrees of the cabinet's front, 0.7-1.4 m high."""
+    distance, azimuth, height = rng.uniform(1.2, 2.2), np.radians(rng.uniform(-35, 35)), rng.uniform(0.7, 1.4)
+    eye = (distance * np.sin(azimuth), -distance * np.cos(azimuth), height)
+    target = (rng.uniform(-0.1, 0.1), 0.0, rng.uniform(0.4, 0.6))
+    scene = cabinet(HANDLE_SETS[rng.integers(len(HANDLE_SETS))], cup_drawer=1 if rng.random() < 0.25 else None)
+    return scene, camera_pose(eye, target)
+
+
+def score(found, truth, threshold: float) -> tuple[int, int, int]:
+    """True positives, detections, ground-truth boxes at IoU >= ``threshold`` (greedy one-to-one)."""
+    unused = list(range(len(truth)))
+    hits = 0
+    for box in found:
+        best = max(unused, key=lambda j: iou(box, truth[j]), default=None)
+        if best is not None and iou(box, truth[best]) >= threshold:
+            unused.remove(best)
+            hits += 1
+    return hits, len(found), len(truth)
+
+
+def bench_geometric(views: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    detector = GeometricDrawerDetector()
+    times, axis_times, match_times, axis_errors, position_errors = [], [], [], [], []
+    counts = {"drawer": np.zeros(3, int), "handle": np.zeros(3, int)}
+    pairs_right = pairs_total = 0
+    estimates = []
+    for view in range(views):
+        scene, pose = random_view(rng)
+        noisy = view % 2 == 1
+        capture = render(scene, pose, noise=0.003 if noisy else 0.0, dropout=0.02 if noisy else 0.0, seed=view)
+        start = time.perf_counter()
+        found = detector.detect(capture)
+        times.append(time.perf_counter() - start)
+        drawers = [d for d in found if d.name == "drawer"]
+        handles = [d for d in found if d.name == "handle"]
+        true_fronts = [image_box(f, pose) for f in scene.fronts]
+        true_handles = [image_box(h, pose) for h in scene.handles]
+        counts["drawer"] += score([d.box for d in drawers], true_fronts, 0.5)
+        counts["handle"] += score([h.box for h in handles], true_handles, 0.3)
+        start = time.perf_counter()
+        pairs = match_handles_to_drawers(handles, drawers)
+        match_times.append(time.perf_counter() - start)
+        for i, j in pairs:
+            truth = int(np.argmax([iou(drawers[j].box, f) for f in true_fronts]))
+            pairs_total += 1
+            start = time.perf_counter()
+            drawer_axis(capture, drawers[j].box, handles[i].box, seed=view)
+            axis_times.append(time.perf_counter() - start)
+            estimate = estimate_drawer(capture, handles[i], drawers[j], seed=view)
+            estimates.append(estimate)
+            inside = iou(handles[i].box, true_handles[truth]) > 0.0
+            pairs_right += int(inside)
+            if inside:
+                position_errors.append(np.linalg.norm(estimate.handle_position - scene.handle_centres[truth]))
+                axis_errors.append(np.degrees(np.arccos(np.clip(estimate.axis @ OUT_OF_CABINET, -1, 1))))
+    start = time.perf_counter()
+    fused = fuse_detections(estimates)
+    fuse_time = time.perf_counter() - start
+
+    times_ms = 1000 * np.array(times)
+    print(f"geometric detector, {views} views of 640x480 (half with 3 mm noise + 2 % dropouts):")
+    print(f"  time per image: median {np.median(times_ms):.1f} ms, p95 {np.percentile(times_ms, 95):.1f} ms, "
+          f"max {times_ms.max():.1f} ms (target <= 300 ms)")
+    for name, (hits, found_count, truth_count) in counts.items():
+        print(f"  {name}s: recall {hits / truth_count:.3f}, precision {hits / max(found_count, 1):.3f} "
+              f"({hits} of {truth_count} true, {found_count} found)")
+    print(f"  matched pairs whose handle is on the right drawer: {pairs_right} / {pairs_total}")
+    if axis_errors:
+        print(f"  pull axis error: median {np.median(axis_errors):.2f} deg, max {np.max(axis_errors):.2f} deg")
+        print(f"  handle position error: median {1000 * np.median(position_errors):.1f} mm, "
+              f"max {1000 * np.max(position_errors):.1f} mm")
+    print(f"  drawer_axis (open3d, ransac_n 10, 1000 iterations): median {1000 * np.median(axis_times):.1f} ms")
+    print(f"  match_handles_to_drawers: median {1e6 * np.median(match_times):.0f} us")
+    print(f"  fuse_detections of {len(estimates)} estimates -> {len(fused)} drawers in {1000 * fuse_time:.1f} ms "
+          "(the cabinet stands still, so 3 are expected):")
+    for drawer in fused:
+        error = np.degrees(np.arccos(np.clip(drawer.axis @ OUT_OF_CABINET, -1, 1)))
+        print(f"    handle at {np.round(drawer.handle_position, 3)} from {drawer.views} views, "
+              f"axis error {error:.2f} deg, front {drawer.width:.2f} x {drawer.height:.2f} m")
+
+
+def bench_yolo(repeats: int) -> None:
+    from ultralytics import YOLO
+
+    from perception.drawers.detections import DOORDETECT_NAMES
+    from perception.drawers.yolo_detector import YoloDrawerDetector
+
+    scene, pose = random_view(np.random.default_rng(0))
+    capture = render(scene, pose)
+    with tempfile.TemporaryDirectory() as folder:
+        model = YOLO("yolov8n.yaml")  # architecture only, random weights
+        model.model.names = dict(DOORDETECT_NAMES)
+        weights = Path(folder) / "yolov8n_doordetect_random.pt"
+        model.save(weights)
+        print("YOLO (yolov8n architecture, random weights: speed only), CPU:")
+        for imgsz in (640, 320):
+            detector = YoloDrawerDetector(weights, imgsz=imgsz, conf=0.25)
+            detector.detect(capture)  # warm up
+            start = time.perf_counter()
+            for _ in range(repeats):
+                detector.detect(capture)
+            print(f"  imgsz {imgsz}: {1000 * (time.perf_counter() - start) / repeats:.1f} ms per image")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--views", type=int, default=40)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--yolo-repeats", type=int, default=10)
+    parser.add_argument("--no-yolo", action="store_true")
+    args = parser.parse_args()
+    bench_geometric(args.views, args.seed)
+    if not args.no_yolo:
+        bench_yolo(args.yolo_repeats)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,327 @@
+"""A simulated pre-scan: what an iPhone LiDAR scan followed by OpenMask3D would give for a world.
+
+The visible surfaces are sampled to a noisy coloured cloud; every furniture, drawer and object body
+gets an instance mask with segmentation noise (missed points, a merged neighbour, spurious masks)
+and a feature made by a text encoder from its label. The folder layout is a real scan's plus
+``ground_truth/`` (read only by scoring) and a SIMULATED.txt that says what it is.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+from scipy.spatial import cKDTree
+
+from perception.geometry import transform_points
+from perception.text_encoder import QUERY_TEMPLATE, TextEncoder
+from robot.sim.rooms import generate_room
+from robot.sim.world_model import Category, World
+
+SCAN_FORMAT = "spot-compose-scan/1"
+GENERATOR = "spot-compose simulator"
+DENSITY = {  # surface samples per square metre
+    Category.STRUCTURE: 1500.0,
+    Category.FURNITURE: 6000.0,
+    Category.DRAWER: 6000.0,
+    Category.OBJECT: 40000.0,
+}
+MAX_POINTS = 250_000  # the floor and walls are thinned first when a room would give more
+VISIBLE_EPS = 0.002  # a sample this close to (or inside) another solid is hidden from the scanner
+MIN_MASK_POINTS = 10  # bodies with fewer visible points get no mask
+SPURIOUS_LABELS = ("lamp", "plant", "chair", "picture frame", "curtain", "rug")
+SIMULATED_NOTE = (
+    "This scan was simulated by spot-compose's simulator from a procedurally generated room; it is not a real "
+    "scan. Its points, instance masks and mask features are synthetic (features come from a text encoder, not "
+    "from CLIP image crops), and ground_truth/ holds the true instance of every point.\n"
+)
+
+
+class ScanFolderError(ValueError):
+    """A scan folder cannot be written there, or was not written by the simulator."""
+
+
+@dataclass(frozen=True)
+class ScanNoise:
+    """Scanner and segmentation noise of a simulated pre-scan."""
+
+    position_sigma: float = 0.003  # metres, per axis
+    color_sigma: float = 0.03  # per channel, colours in 0..1
+    missed_fraction: tuple[float, float] = (0.05, 0.15)  # of a mask's points left out, as one patch
+    merge_probability: float = 0.3  # chance a mask also takes nearby points of one adjacent body
+    merge_radius: tuple[float, float] = (0.02, 0.05)  # metres
+    spurious_masks: tuple[int, int] = (1, 3)  # masks of random point clusters with made-up labels
+    feature_noise: float = 0.2  # norm of the noise added to each unit feature before renormalising
+
+    def __post_init__(self) -> None:
+        ranges = {"missed_fraction": self.missed_fraction, "merge_radius": self.merge_radius,
+                  "spurious_masks": self.spurious_masks}
+        for name, (low, high) in ranges.items():
+            if not 0 <= low <= high:
+                raise ValueError(f"ScanNoise.{name} must be a range 0 <= low <= high, got {(low, high)}")
+        if self.missed_fraction[1] >= 1:
+            raise ValueError(f"ScanNoise.missed_fraction must stay below 1, got {self.missed_fraction}")
+        for name in ("position_sigma", "color_sigma", "feature_noise"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"ScanNoise.{name} must be non-negative, got {getattr(self, name)}")
+        if not 0 <= self.merge_probability <= 1:
+            raise ValueError(f"ScanNoise.merge_probability must lie in 0..1, got {self.merge_probability}")
+
+
+@dataclass(frozen=True)
+class _PartMesh:
+    body: int  # index into the world's bodies
+    vertices: np.ndarray  # (V, 3) map frame
+    triangles: np.ndarray  # (T, 3)
+    color: np.ndarray  # (3,)
+    category: Category
+
+    @property
+    def bounds(self) -> np.ndarray:
+        return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+
+
+def _part_meshes(world: World) -> list[_PartMesh]:
+    return [
+        _PartMesh(index, transform_points(body.pose, np.asarray(part.mesh.vertices)),
+                  np.asarray(part.mesh.triangles), np.asarray(part.color, dtype=float), body.category)
+        for index, body in enumerate(world.bodies.values())
+        for part in body.parts
+    ]
+
+
+def _densities(parts: list[_PartMesh], areas: list[np.ndarray]) -> dict[Category, float]:
+    """Sampling densities that keep the expected total under MAX_POINTS, thinning structure first."""
+    expected = dict.fromkeys(Category, 0.0)
+    for part, area in zip(parts, areas):
+        expected[part.category] += DENSITY[part.category] * float(area.sum())
+    structure = expected[Category.STRUCTURE]
+    rest = sum(expected.values()) - structure
+    scale = dict.fromkeys(Category, 1.0)
+    if structure > 0 and rest + structure > MAX_POINTS:
+        scale[Category.STRUCTURE] = max(MAX_POINTS - rest, 0.3 * structure) / structure
+    total = sum(expected[c] * scale[c] for c in Category)
+    overall = min(1.0, MAX_POINTS / total) if total > 0 else 1.0
+    return {category: DENSITY[category] * scale[category] * overall for category in Category}
+
+
+def _sample_visible(world: World, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points, colours and body indices of uniform surface samples a scanner inside the room sees."""
+    parts = _part_meshes(world)
+    low, high = world.bounds[0] - 0.01, world.bounds[1] + 0.01
+    corners, areas = [], []
+    for part in parts:
+        triangle = part.vertices[part.triangles]  # (T, 3, 3)
+        centre = triangle.mean(axis=1)
+        inside = np.all((centre >= low) & (centre <= high), axis=1)  # outer faces of walls and floor drop out
+        edges = np.cross(triangle[:, 1] - triangle[:, 0], triangle[:, 2] - triangle[:, 0])
+        area = 0.5 * np.linalg.norm(edges, axis=1)
+        corners.append(triangle)
+        areas.append(np.where(inside, area, 0.0))
+    density = _densities(parts, areas)
+    scenes: dict[int, o3d.t.geometry.RaycastingScene] = {}
+    bounds = np.stack([part.bounds for part in parts])  # (P, 2, 3)
+    points, colors, bodies = [], [], []
+    for index, (part, triangle, area) in enumerate(zip(parts, corners, areas)):
+        counts = rng.poisson(area * density[part.category])
+        which = np.repeat(np.arange(len(area)), counts)
+        root, r2 = np.sqrt(rng.random(len(which))), rng.random(len(which))
+        weights = np.column_stack([1 - root, root * (1 - r2), root * r2])
+        samples = np.einsum("nk,nkd->nd", weights, triangle[which])
+        visible = np.ones(len(samples), dtype=bool)
+        overlapping = np.all((bounds[:, 0] <= part.bounds[1] + VISIBLE_EPS)
+                             & (bounds[:, 1] >= part.bounds[0] - VISIBLE_EPS), axis=1)
+        for other in np.flatnonzero(overlapping):
+            if other == index:
+                continue
+            near = visible & np.all((samples >= bounds[other, 0] - VISIBLE_EPS)
+                                    & (samples <= bounds[other, 1] + VISIBLE_EPS), axis=1)
+            if near.any():
+                if other not in scenes:
+                    scenes[other] = _scene(parts[other])
+                scene = scenes[other]
+                query = o3d.core.Tensor(samples[near].astype(np.float32))
+                depth = scene.compute_signed_distance(query, nsamples=3).numpy()  # 3 rays: robust inside test
+                visible[np.flatnonzero(near)[depth < VISIBLE_EPS]] = False
+        points.append(samples[visible])
+        colors.append(np.broadcast_to(part.color, (int(visible.sum()), 3)))
+        bodies.append(np.full(int(visible.sum()), part.body, dtype=np.int64))
+    return np.concatenate(points), np.concatenate(colors), np.concatenate(bodies)
+
+
+def _scene(part: _PartMesh) -> o3d.t.geometry.RaycastingScene:
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(part.vertices.astype(np.float32)),
+                        o3d.core.Tensor(part.triangles.astype(np.uint32)))
+    return scene
+
+
+@dataclass(frozen=True)
+class _Mask:
+    members: np.ndarray  # point indices
+    label: str
+    instance: int | None  # index into the ground-truth instances; None for a spurious mask
+
+
+def _instance_masks(points: np.ndarray, instance_ids: np.ndarray, labels: list[str], noise: ScanNoise,
+                    rng: np.random.Generator) -> list[_Mask]:
+    """One mask per instance with enough points, a patch of it missed and sometimes a neighbour merged."""
+    masks = []
+    for instance, label in enumerate(labels):
+        members = np.flatnonzero(instance_ids == instance)
+        if len(members) < MIN_MASK_POINTS:
+            continue
+        missed = int(round(rng.uniform(*noise.missed_fraction) * len(members)))
+        if missed:
+            seed_point = points[members[int(rng.integers(len(members)))]]
+            patch = np.argpartition(np.linalg.norm(points[members] - seed_point, axis=1), missed - 1)[:missed]
+            members = np.delete(members, patch)
+        if rng.random() < noise.merge_probability:
+            merged = _merged_neighbour(points, instance_ids, members, instance, noise, rng)
+            members = np.union1d(members, merged)
+        masks.append(_Mask(members, label, instance))
+    return masks
+
+
+def _merged_neighbour(points: np.ndarray, instance_ids: np.ndarray, members: np.ndarray, instance: int,
+                      noise: ScanNoise, rng: np.random.Generator) -> np.ndarray:
+    """Points of one randomly chosen adjacent body (or structure) within a few cm of the mask."""
+    radius = rng.uniform(*noise.merge_radius)
+    low, high = points[members].min(axis=0) - radius, points[members].max(axis=0) + radius
+    candidates = np.flatnonzero(np.all((points >= low) & (points <= high), axis=1) & (instance_ids != instance))
+    if len(candidates) == 0:
+        return candidates
+    distance, _ = cKDTree(points[members]).query(points[candidates], distance_upper_bound=radius)
+    near = candidates[np.isfinite(distance)]
+    if len(near) == 0:
+        return near
+    neighbours = np.unique(instance_ids[near])
+    return near[instance_ids[near] == neighbours[int(rng.integers(len(neighbours)))]]
+
+
+def _spurious_masks(points: np.ndarray, noise: ScanNoise, rng: np.random.Generator) -> list[_Mask]:
+    """Masks of random balls of points carrying labels of things that are not there."""
+    tree = cKDTree(points)
+    masks = []
+    for _ in range(int(rng.integers(noise.spurious_masks[0], noise.spurious_masks[1] + 1))):
+        centre = points[int(rng.integers(len(points)))]
+        members = np.asarray(sorted(tree.query_ball_point(centre, rng.uniform(0.1, 0.25))), dtype=np.int64)
+        masks.append(_Mask(members, SPURIOUS_LABELS[int(rng.integers(len(SPURIOUS_LABELS)))], None))
+    return masks
+
+
+def _features(labels: list[str], encoder: TextEncoder, noise: ScanNoise,
+              rng: np.random.Generator) -> np.ndarray:
+    """Unit features: the encoded prompt of each label plus a little noise, renormalised."""
+    prompts = sorted(set(labels))
+    encoded = np.asarray(encoder.encode([QUERY_TEMPLATE.format(label) for label in prompts]), dtype=np.float64)
+    if encoded.ndim != 2 or encoded.shape[0] != len(prompts):
+        raise ValueError(f"encoder {getattr(encoder, 'name', encoder)!r} returned shape {encoded.shape} "
+                         f"for {len(prompts)} texts; expected ({len(prompts)}, D)")
+    rows = encoded[[prompts.index(label) for label in labels]]
+    rows = rows + rng.normal(0.0, noise.feature_noise / np.sqrt(rows.shape[1]), rows.shape)
+    return (rows / np.linalg.norm(rows, axis=1, keepdims=True)).astype(np.float32)
+
+
+def write_prescan(world: World, folder: str | Path, *, seed: int, encoder: TextEncoder,
+                  noise: ScanNoise = ScanNoise()) -> Path:
+    """Write a simulated scan folder of ``world`` (noise drawn from ``seed``) and return its path.
+
+    Layout: scene.ply, scan.json, openmask3d/{scene_MASKS.npy, clip_features.npy},
+    ground_truth/{instances.json, instance_ids.npy}, SIMULATED.txt. scan.json is written last.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    folder = Path(folder)
+    if folder.exists() and any(folder.iterdir()) and not (folder / "SIMULATED.txt").exists():
+        raise ScanFolderError(f"{folder} holds files that are not a simulated scan; "
+                              f"refusing to write over them")
+    rng = np.random.default_rng(int(seed))
+    points, colors, body_index = _sample_visible(world, rng)
+    points = points + rng.normal(0.0, noise.position_sigma, points.shape)
+    colors = np.clip(colors + rng.normal(0.0, noise.color_sigma, colors.shape), 0.0, 1.0)
+    order = rng.permutation(len(points))
+    points, colors, body_index = points[order], colors[order], body_index[order]
+
+    bodies = list(world.bodies.values())
+    instances = [index for index, body in enumerate(bodies) if body.category is not Category.STRUCTURE]
+    instance_of_body = np.full(len(bodies), -1, dtype=np.int32)
+    instance_of_body[instances] = np.arange(len(instances), dtype=np.int32)
+    instance_ids = instance_of_body[body_index]
+    masks = _instance_masks(points, instance_ids, [bodies[i].label for i in instances], noise, rng)
+    masks += _spurious_masks(points, noise, rng)
+    masks = [masks[i] for i in rng.permutation(len(masks))]
+    matrix = np.zeros((len(points), len(masks)), dtype=np.uint8)
+    for column, mask in enumerate(masks):
+        matrix[mask.members, column] = 1
+    features = _features([mask.label for mask in masks], encoder, noise, rng)
+
+    column_of = {mask.instance: column for column, mask in enumerate(masks) if mask.instance is not None}
+    truth = {
+        "target": world.target,
+        "instances": [_instance_record(bodies[b], column_of.get(i), points[instance_ids == i])
+                      for i, b in enumerate(instances)],
+        "spurious": [{"mask": column, "label": mask.label}
+                     for column, mask in enumerate(masks) if mask.instance is None],
+    }
+    meta = {
+        "format": SCAN_FORMAT, "simulated": True, "generator": GENERATOR, "seed": int(seed),
+        "text_encoder": encoder.name, "query_template": QUERY_TEMPLATE,
+        "num_points": int(len(points)), "num_masks": int(len(masks)), "room": world.recipe,
+    }
+    (folder / "openmask3d").mkdir(parents=True, exist_ok=True)
+    (folder / "ground_truth").mkdir(exist_ok=True)
+    (folder / "SIMULATED.txt").write_text(SIMULATED_NOTE)
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    cloud.colors = o3d.utility.Vector3dVector(colors)
+    if not o3d.io.write_point_cloud(str(folder / "scene.ply"), cloud, write_ascii=False, compressed=False):
+        raise ScanFolderError(f"open3d could not write {folder / 'scene.ply'}")
+    np.save(folder / "openmask3d" / "scene_MASKS.npy", matrix)
+    np.save(folder / "openmask3d" / "clip_features.npy", features)
+    np.save(folder / "ground_truth" / "instance_ids.npy", instance_ids)
+    (folder / "ground_truth" / "instances.json").write_text(json.dumps(truth, indent=1))
+    (folder / "scan.json").write_text(json.dumps(meta, indent=1))  # last: its presence marks a complete scan
+    return folder
+
+
+def _instance_record(body, mask: int | None, points: np.ndarray) -> dict:
+    if len(points):
+        centroid = points.mean(axis=0)
+    else:  # never seen: the middle of its bounds
+        local = np.concatenate([np.asarray(part.mesh.vertices) for part in body.parts])
+        vertices = transform_points(body.pose, local)
+        centroid = (vertices.min(axis=0) + vertices.max(axis=0)) / 2
+    return {
+        "mask": mask,
+        "body": body.name,
+        "label": body.label,
+        "category": body.category.value,
+        "object_difficulty": body.object_difficulty.value if body.object_difficulty else None,
+        "placement_difficulty": body.placement_difficulty.value if body.placement_difficulty else None,
+        "centroid": [float(c) for c in centroid],
+    }
+
+
+def world_from_scan_folder(folder: str | Path) -> World:
+    """Rebuild the world a simulated scan was written from, using the room recipe in its scan.json."""
+    folder = Path(folder)
+    try:
+        meta = json.loads((folder / "scan.json").read_text())
+    except (OSError, json.JSONDecodeError) as error:
+        raise ScanFolderError(f"{folder} has no readable scan.json ({error}); is it a scan folder?") from None
+    if not isinstance(meta, dict) or meta.get("generator") != GENERATOR or meta.get("simulated") is not True:
+        raise ScanFolderError(f"{folder} was not written by the {GENERATOR}: only simulated scans "
+                              f"can be turned back into a world")
+    room = meta.get("room")
+    if not isinstance(room, dict):
+        raise ScanFolderError(f"{folder} was simulated from a hand-built world whose recipe is not recorded "
+                              f"(scan.json 'room' is {room!r}), so it cannot be rebuilt")
+    world = generate_room(**room)
+    truth_path = folder / "ground_truth" / "instances.json"
+    if truth_path.exists() and json.loads(truth_path.read_text()).get("target") != world.target:
+        raise ScanFolderError(f"{folder}: rebuilding room {room} no longer gives the scanned world "
+                              f"(the target differs); the room generator changed since the scan was written")
+    return world
