@@ -27,7 +27,7 @@ class PlanBodyPose(Skill):
     scored by obstacle and target distance, then ranked jointly with the grasps (paper eq. 1)."""
 
     def __init__(self, name: str = "plan body pose", *, weights: JointWeights = JointWeights(),
-                 radii: tuple[float, ...] = (0.7, 0.85, 1.0), per_ring: int = 16,
+                 radii: tuple[float, ...] = (0.7, 0.85, 1.0, 1.15), per_ring: int = 16,
                  target_key: str = keys.TARGET, grasps_key: str = keys.GRASPS,
                  scan_key: str = keys.SCAN, candidates_key: str = keys.BODY_CANDIDATES,
                  plan_key: str = keys.PLAN):

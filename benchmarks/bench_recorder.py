@@ -1,7 +1,8 @@
 """Benchmark: the caller's cost of recording a run (targets: <= 2 ms per tick, a 200k-point cloud << 1 ms).
 
 Run: .venv/bin/python benchmarks/bench_recorder.py [--ticks 2000] [--rate 50] [--clouds 40]
-A tick is set_time + log_tree (a 25-node tree) + log_robot_state + log_blackboard (14 keys), timed
+A tick is set_time + log_tree (a 25-node tree) + log_robot_state + log_blackboard (14 keys, the
+robot walking), timed
 on the caller's side (tree ticking excluded), once paced at ``--rate`` Hz like the executive and
 once back to back (the writer then runs flat out and competes for the GIL). Clouds and images are
 logged at 5 Hz. Prints JSON: mean / p99 / max per call in ms, writer drain time, drops, file size.
@@ -68,17 +69,36 @@ class Plan:
     used: set
 
 
-def blackboard(tick: int, rng: np.random.Generator) -> dict[str, object]:
+def blackboard_values(rng: np.random.Generator) -> dict[str, object]:
+    """The 14 entries of a fetch blackboard; the executive passes the same objects every tick."""
     return {
         "/mission/query": "the watering can", "/mission/start_pose": np.eye(4),
-        "/scan/scan": rng.random((10, 3)), "/fetch/target": np.zeros((5000, 3)),
+        "/scan/scan": rng.random((200_000, 3)), "/fetch/target": np.zeros((5000, 3)),
         "/fetch/grasps": Plan(np.zeros((20, 4, 4)), np.zeros(20), set()),
-        "/fetch/plan": Plan(np.zeros((8, 4, 4)), np.zeros(8), {i for i in range(tick // 50)}),
-        "/fetch/attempt": tick // 40, "/fetch/choice": (tick // 40, "grasp"),
+        "/fetch/plan": Plan(np.zeros((8, 4, 4)), np.zeros(8), set()),
+        "/fetch/attempt": 0, "/fetch/choice": (0, "grasp"),
         "/fetch/body_goal": np.eye(4), "/fetch/target_lost": False,
         "/search/cabinets": [f"cabinet {i}" for i in range(4)], "/search/found": None,
-        "/search/drawer": {"axis": [1.0, 0.0, 0.0], "opened": tick // 100}, "/search/view": tick // 25,
+        "/search/drawer": {"axis": [1.0, 0.0, 0.0], "opened": 0}, "/search/view": 0,
     }
+
+
+def advance(values: dict[str, object], tick: int) -> None:
+    """What leaves change on the blackboard as a mission goes on."""
+    values["/fetch/attempt"] = tick // 40
+    values["/fetch/choice"] = (tick // 40, "grasp")
+    values["/search/view"] = tick // 25
+    values["/fetch/plan"].used.add(tick // 50)
+
+
+def walking(tick: int) -> RobotState:
+    """The robot walking along x, its hand with it: both poses change every tick (the costly case)."""
+    body = np.eye(4)
+    body[0, 3] = 0.01 * tick
+    hand = body.copy()
+    hand[:3, 3] += [0.6, 0.0, 0.2]
+    return RobotState(time=0.02 * tick, body_pose=body, hand_pose=hand, gripper_opening=0.1,
+                      holding=False, estopped=False, has_lease=True)
 
 
 def percentiles(samples: list[float]) -> dict[str, float]:
@@ -91,19 +111,19 @@ def run_ticks(folder: Path, ticks: int, rate: float | None) -> dict[str, object]
     """Tick a 25-node tree ``ticks`` times, recording it; caller-side time per tick."""
     rng = np.random.default_rng(0)
     root = mission_tree()
-    state = RobotState(time=0.0, body_pose=np.eye(4), hand_pose=np.eye(4), gripper_opening=0.1,
-                       holding=False, estopped=False, has_lease=True)
-    values = [blackboard(tick, rng) for tick in range(ticks)]
+    values = blackboard_values(rng)
     samples = []
     recorder = RerunRecorder(folder / f"ticks-{rate or 'flat'}.rrd", recording_name="bench")
     start = time.perf_counter()
     for tick in range(ticks):
         root.tick_once()
+        advance(values, tick)
+        state = walking(tick)
         began = time.perf_counter()
         recorder.set_time(tick, 0.02 * tick, began - start)
         recorder.log_tree(root)
         recorder.log_robot_state(state)
-        recorder.log_blackboard(values[tick])
+        recorder.log_blackboard(dict(values))
         samples.append(time.perf_counter() - began)
         if rate:
             time.sleep(max(0.0, 1.0 / rate - (time.perf_counter() - began)))

@@ -85,16 +85,16 @@ class _Lane:
         self._wake = threading.Event()
         self._running = threading.Event()
         self._running.set()
-        self._count_lock = threading.Lock()
+        self._drop_lock = threading.Lock()  # callers on several threads count drops
         self.dropped = 0
-        self.errors = 0
+        self.errors = 0  # counted by the lane's thread only
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
     def put(self, item: Any, essential: bool = False) -> bool:
         """Queue ``item``; a non-essential one is dropped (and counted) when the queue is full."""
         if not essential and len(self._items) >= self._max_items:
-            with self._count_lock:
+            with self._drop_lock:
                 self.dropped += 1
             return False
         self._items.append(item)
@@ -117,6 +117,13 @@ class _Lane:
         self._thread.join(timeout)
         return not self._thread.is_alive()
 
+    def _guarded(self, call: Callable[..., None], *args: Any) -> None:
+        try:
+            call(*args)
+        except Exception:  # one bad item must not end the recording
+            self.errors += 1
+            _log.exception("recorder %s: could not log an item", self._thread.name)
+
     def _run(self) -> None:
         while True:
             self._wake.wait()
@@ -125,14 +132,9 @@ class _Lane:
                 self._running.wait()
                 item = self._items.popleft()
                 if item is _STOP:
-                    self._on_stop()
+                    self._guarded(self._on_stop)
                     return
-                try:
-                    self._handle(item)
-                except Exception:  # one bad item must not end the recording
-                    with self._count_lock:
-                        self.errors += 1
-                    _log.exception("recorder %s: could not log an item", self._thread.name)
+                self._guarded(self._handle, item)
                 time.sleep(0)  # hand the GIL back to the tick loop between items
 
 

@@ -36,18 +36,21 @@ _MIN_VIEW_ANGLE_SINE = 0.5
 @dataclass(frozen=True)
 class GripperModel:
     """Spot's gripper modelled as a parallel jaw of boxes in the grasp frame (metres; the
-    defaults approximate Spot's fingers and wrist).
+    defaults are the simulated Spot's, ``robot.sim.spot_model``).
 
-    The fingertips sit ``depth`` ahead of the grasp centre along the approach (x); the fingers
-    reach ``finger_depth`` back from there, the palm sits behind them. The closing axis is y.
+    The fingertips sit ``depth`` ahead of the frame's origin along the approach (x), the fingers
+    reach ``finger_depth`` back from there and the palm sits behind them; y is the closing axis.
+    The hand's tool centre point lies ``tip_overhang`` behind the fingertips.
     """
 
     max_width: float = GRIPPER_MAX_OPENING
-    finger_depth: float = 0.05  # finger length along the approach
-    finger_width: float = 0.02  # along z: graspnet's grasp height
-    finger_thickness: float = 0.01  # along y
-    palm_depth: float = 0.04  # palm box along the approach, behind the fingers
-    palm_height: float = 0.05  # along z
+    finger_depth: float = 0.07  # finger length along the approach
+    finger_width: float = 0.03  # along z: graspnet's grasp height
+    finger_thickness: float = 0.012  # along y
+    palm_depth: float = 0.09  # along the approach, behind the fingers
+    palm_width: float = 0.2  # along y
+    palm_height: float = 0.07  # along z
+    tip_overhang: float = 0.01  # fingertips ahead of the tool centre point
     approach_distance: float = 0.05  # the last stretch of the way in, swept by the hand
     clearance: float = 0.01  # opening beyond each contact before the fingers close
 
@@ -56,6 +59,11 @@ class GripperModel:
             value = getattr(self, item.name)
             if not value > 0:
                 raise ValueError(f"GripperModel.{item.name}: expected a positive length, got {value}")
+        if self.tip_overhang >= self.finger_depth:
+            raise ValueError(
+                f"GripperModel.tip_overhang: expected less than the finger depth {self.finger_depth}, "
+                f"got {self.tip_overhang}"
+            )
 
     def opening(self, contact_distances) -> np.ndarray:
         """How wide to open for contacts this far apart: the clearance each side, at most fully open."""
@@ -67,17 +75,18 @@ class GripperModel:
         by the approach distance), and the closing region between the fingers."""
         base = -self.finger_depth
         sweep = base - self.approach_distance
-        t, h, hp = self.finger_thickness, self.finger_width / 2.0, self.palm_height / 2.0
+        t, h = self.finger_thickness, self.finger_width / 2.0
+        palm_y, palm_z = self.palm_width / 2.0, self.palm_height / 2.0
         constant = np.array(
             [
                 [[sweep, 0.0, -h], [0.0, t, h]],
                 [[sweep, -t, -h], [0.0, 0.0, h]],
-                [[sweep - self.palm_depth, -t, -hp], [base, t, hp]],
+                [[sweep - self.palm_depth, -palm_y, -palm_z], [base, palm_y, palm_z]],
                 [[base, 0.0, -h], [0.0, 0.0, h]],
             ]
         )
         factor = np.zeros_like(constant)
-        factor[:, :, 1] = [[1.0, 1.0], [-1.0, -1.0], [-1.0, 1.0], [-1.0, 1.0]]
+        factor[:, :, 1] = [[1.0, 1.0], [-1.0, -1.0], [0.0, 0.0], [-1.0, 1.0]]
         return constant, factor
 
     def boxes(self, widths, depths) -> np.ndarray:
@@ -127,7 +136,7 @@ class AntipodalSampler:
     num_samples: int = 400  # contact seeds drawn on the object
     grasps_per_view: int = 16
     top_n: int = 32
-    depths: tuple[float, ...] = (0.01, 0.02, 0.03, 0.04)  # fingertips beyond the contacts: the deepest free one wins
+    depths: tuple[float, ...] = (0.01, 0.025, 0.04, 0.055)  # fingertips beyond the contacts: the deepest free one wins
     normal_neighbours: int = 16
     contact_tolerance: float = 0.004  # object points this close to a finger's contact plane are contacts
     approach_jitter: float = np.radians(10.0)
@@ -181,7 +190,12 @@ class AntipodalSampler:
             in_view = np.flatnonzero(candidates.view == view)
             ordered.append(in_view[np.lexsort((-prior[in_view], ~reachable[in_view]))])
         grasps = self._evaluate_views(ordered, candidates, pairs, checker, score)
-        return filter_grasps(grasps, points, max_point_distance=self.gripper.max_width / 2, top_n=self.top_n)
+        # the reference filters are a formality here (the fingers hold the contacts by construction),
+        # so they are loosened by how far the tool centre point may sit from the contacts
+        reach = float(np.hypot(self.gripper.finger_depth, self.gripper.max_width / 2))
+        return filter_grasps(
+            grasps, points, box_margin=self.gripper.finger_depth, max_point_distance=reach, top_n=self.top_n
+        )
 
     def _contact_pairs(
         self, points: np.ndarray, tree: cKDTree, normals: np.ndarray, density: float, rng: np.random.Generator
@@ -261,17 +275,18 @@ class AntipodalSampler:
             fruitless = np.where(gained > 0, 0, fruitless + active)
             active &= (found < self.grasps_per_view) & (cursor < sizes) & (fruitless < self.patience)
             index, pair = index[result.valid], pair[result.valid]
-            rotations = candidates.rotations[index]
-            centres = pairs.centres[pair] + rotations[:, :, 0] * result.shift[result.valid, None]
+            rotations, centres = candidates.rotations[index], pairs.centres[pair]
+            # the hand's tool centre point: the fingertips reach the chosen depth past the contacts
+            behind_tips = result.depth[result.valid] - self.gripper.tip_overhang
             poses = np.repeat(np.eye(4)[None], len(index), axis=0)
-            poses[:, :3, :3], poses[:, :3, 3] = rotations, centres
+            poses[:, :3, :3], poses[:, :3, 3] = rotations, centres + rotations[:, :, 0] * behind_tips[:, None]
             groups.append(
                 Grasps.from_poses(
                     poses,
                     score(pairs.quality[pair], centres, result.support[result.valid], pairs.distances[pair]),
                     self.gripper.opening(pairs.distances[pair]),
                     heights=self.gripper.finger_width,
-                    depths=(result.depth - result.shift)[result.valid],
+                    depths=self.gripper.tip_overhang,
                 )
             )
             views.append(candidates.view[index])
@@ -305,13 +320,11 @@ class _Score:
 
 @dataclass(frozen=True)
 class _Check:
-    """Per candidate: collision-free at some depth, that depth, finger support, and how far the
-    contact patches' centre lies along the approach from the pair centre."""
+    """Per candidate: collision-free at some depth, the deepest such depth, and finger support."""
 
     valid: np.ndarray
     depth: np.ndarray
     support: np.ndarray
-    shift: np.ndarray
 
 
 class _CollisionChecker:
@@ -358,11 +371,7 @@ class _CollisionChecker:
         valid = free.any(axis=1)
         deepest = len(self.depths) - 1 - np.argmax(free[:, ::-1], axis=1)
         support = np.minimum(left, right)[np.arange(count), deepest] / self.expected_contacts
-        on_contact = contact[deepest[owner], np.arange(len(owner))]
-        sums = np.bincount(owner[on_contact], weights=local[on_contact, 0], minlength=count)
-        totals = np.bincount(owner[on_contact], minlength=count)
-        shift = np.divide(sums, totals, out=np.zeros(count), where=totals > 0)
-        return _Check(valid, self.depths[deepest], np.minimum(support, 1.0), shift)
+        return _Check(valid, self.depths[deepest], np.minimum(support, 1.0))
 
 
 def _local(points, centres, rotations, low, high, budget: int = 4_000_000):

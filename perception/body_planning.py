@@ -16,7 +16,9 @@ from scipy.spatial import cKDTree
 from perception.joint_optimisation import JointWeights
 from robot.interface import SPOT, SpotGeometry
 
-FOOTPRINT_BAND = (0.05, 1.0)
+FOOTPRINT_BAND = (SPOT.step_height, 1.0)
+"""Heights above the floor that block the body: taller than Spot, so plans keep it out from under table tops."""
+ARM_BASE_RADIUS = 0.15  # clearance the arm's base needs around the shoulder (metres)
 """Heights above the floor whose points the body's footprint must avoid (metres)."""
 
 CHECKS = {
@@ -159,14 +161,16 @@ def footprint_corners(poses: np.ndarray, half_length: float, half_width: float) 
     return np.einsum("cij,kj->cki", rotation, local) + poses[:, None, :2, 3]
 
 
-def footprint_free(obstacles: ObstacleMap, poses: np.ndarray, half_length: float, half_width: float) -> np.ndarray:
-    """(C,) True where no footprint-band point lies inside a pose's footprint rectangle."""
-    near = obstacles.footprint_tree.query_ball_point(poses[:, :2, 3], np.hypot(half_length, half_width))
+def footprint_free(tree: cKDTree, points_xy: np.ndarray, poses: np.ndarray, half_length: float,
+                   half_width: float) -> np.ndarray:
+    """(C,) True where none of ``points_xy`` (indexed by the 2D ``tree``) lies inside a pose's
+    footprint rectangle."""
+    near = tree.query_ball_point(poses[:, :2, 3], np.hypot(half_length, half_width))
     counts = np.fromiter((len(n) for n in near), dtype=int, count=len(poses))
     if counts.sum() == 0:
         return np.ones(len(poses), dtype=bool)
     owner = np.repeat(np.arange(len(poses)), counts)
-    local = _to_body_xy(poses, obstacles.footprint_points[np.concatenate(near).astype(int)], owner)
+    local = _to_body_xy(poses, points_xy[np.concatenate(near).astype(int)], owner)
     inside = (np.abs(local[:, 0]) <= half_length) & (np.abs(local[:, 1]) <= half_width)
     return np.bincount(owner[inside], minlength=len(poses)) == 0
 
@@ -198,7 +202,7 @@ def plan_body_poses(
     target_points: np.ndarray,
     obstacles: ObstacleMap,
     *,
-    radii=(0.65, 0.8),
+    radii=(0.7, 0.85, 1.0, 1.15),
     per_ring: int = 16,
     bounds: np.ndarray | None = None,
     weights: JointWeights = JointWeights(),
@@ -229,7 +233,14 @@ def plan_body_poses(
 
     corners = footprint_corners(poses, half_length, half_width)
     in_bounds = np.all((corners >= bounds[0]) & (corners <= bounds[1]), axis=(1, 2))
-    collision_free = footprint_free(obstacles, poses, half_length, half_width)
+    collision_free = footprint_free(obstacles.footprint_tree, obstacles.footprint_points, poses,
+                                    half_length, half_width)
+    low_target = target_points[target_points[:, 2] <= obstacles.floor_height + FOOTPRINT_BAND[1], :2]
+    if len(low_target):  # the body must not stand on the object either
+        collision_free &= footprint_free(cKDTree(low_target), low_target, poses, half_length, half_width)
+    shoulders = poses[:, :3, :3] @ np.asarray(geometry.shoulder, dtype=float) + poses[:, :3, 3]
+    # the arm's base stands above the body: it must not be under (or in) a table top
+    collision_free &= ~np.isfinite(obstacles.sight_tree.query(shoulders, distance_upper_bound=ARM_BASE_RADIUS)[0])
     eye = np.asarray(geometry.shoulder, dtype=float) + np.array([0.0, 0.0, eye_lift])
     eyes = poses[:, :3, :3] @ eye + poses[:, :3, 3]
     sight = line_of_sight(obstacles, eyes, cKDTree(target_points), centroid, sight_clearance)

@@ -1,10 +1,10 @@
 """Grasp candidates in graspnet's 17-number layout, the reference filters, and the estimator seam.
 
 One row per grasp: score, width, height, depth, rotation (9, row-major), translation (3), object
-id. The rotation's columns are the approach (x), closing (y) and finger-height (z) axes, so a
-grasp pose is a hand pose at the tool centre point (see ``robot.interface``). The translation is
-the point midway between the two finger contacts; the fingertips reach ``depth`` beyond it along
-the approach direction.
+id. The rotation's columns are the approach (x), closing (y) and finger-height (z) axes, as
+the hand frame's (see ``robot.interface``), and the fingertips reach ``depth`` beyond the
+translation along the approach (graspnet's convention). A pose is a hand pose at the tool centre
+point when ``depth`` is the gripper's tip overhang, as the CPU sampler's grasps are.
 """
 
 from __future__ import annotations

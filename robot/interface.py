@@ -29,6 +29,8 @@ class SpotGeometry:
     body_length: float = 1.1
     body_width: float = 0.5
     body_height: float = 0.52  # body frame origin above the floor when standing
+    top_height: float = 0.64  # highest point of body and stowed arm above the floor: it fits under tables
+    step_height: float = 0.05  # what the legs step over
     shoulder: tuple[float, float, float] = (0.29, 0.0, 0.19)  # arm base in the body frame
     arm_reach: float = 0.98  # shoulder to tool centre point, fully stretched
     hand_camera: tuple[float, float, float] = (-0.06, 0.0, 0.035)  # camera in the hand frame

@@ -1,7 +1,6 @@
 """A drawer and handle detector from depth alone, for scenes no trained model has seen (and the simulator).
 
-Per capture: back-project the depth, fit the dominant vertical planes with RANSAC (open3d
-``segment_plane``); within each plane, the drawer fronts are the connected regions of in-plane pixels
+Per capture: back-project the depth, fit the dominant vertical planes with RANSAC; within each plane, the drawer fronts are the connected regions of in-plane pixels
 once the seams between them (pixels behind the plane or without depth) are removed; handles are compact
 regions standing 1-7 cm proud of a front (bars, knobs), or recessed 1-5 cm into it (cup handles), that
 the front surrounds. Sizes are checked in metres on the plane, so the detector works at any range and
@@ -16,7 +15,6 @@ from typing import NamedTuple
 
 import cv2
 import numpy as np
-import open3d as o3d
 
 from perception.drawers.detections import Detection2D, DrawerPerceptionError, check_capture
 from perception.geometry import unit
@@ -109,15 +107,15 @@ class GeometricDrawerDetector:
         rows, cols = np.nonzero(valid)
         if len(rows) == 0:
             return []
-        pick = np.random.default_rng(cfg.seed).integers(0, len(rows), cfg.sample_points)
+        rng = np.random.default_rng(cfg.seed)
+        pick = rng.integers(0, len(rows), cfg.sample_points)
         rows, cols = rows[pick], cols[pick]
         sample = np.column_stack([rays.x[cols], rays.y[rows], np.ones(len(pick), np.float32)]) * depth[rows, cols, None]
         up_camera = np.asarray(capture.camera_pose, dtype=float)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
-        o3d.utility.random.seed(cfg.seed)
         claimed = np.zeros_like(valid)
         detections: list[Detection2D] = []
         for _ in range(cfg.max_planes):
-            fitted = self._fit_plane(sample)
+            fitted = self._fit_plane(sample, rng)
             if fitted is None:
                 break
             normal, offset = fitted
@@ -156,18 +154,17 @@ class GeometricDrawerDetector:
             fronts = [f for f in fronts if any(_contains(f.box, h.center) for h in handles)]
         return in_plane, fronts + handles
 
-    def _fit_plane(self, points: np.ndarray) -> tuple[np.ndarray, float] | None:
+    def _fit_plane(self, points: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float] | None:
         """RANSAC plane through ``points`` refined by least squares on its inliers, camera side positive;
         None when the best plane holds too few of the originally sampled points."""
         cfg = self.config
         min_inliers = max(3, int(cfg.min_plane_fraction * cfg.sample_points))
         if len(points) < min_inliers:
             return None
-        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
-        _, inliers = cloud.segment_plane(cfg.plane_distance, 3, cfg.ransac_iterations)
-        if len(inliers) < min_inliers:
+        normal, offset = _ransac_plane(points, cfg.plane_distance, cfg.ransac_iterations, rng)
+        members = points[np.abs(points @ normal + offset) < cfg.plane_distance].astype(np.float64)
+        if len(members) < min_inliers:
             return None
-        members = points[np.asarray(inliers)].astype(np.float64)
         centroid = members.mean(axis=0)
         normal = np.linalg.svd(members - centroid, full_matrices=False)[2][2]
         offset = -float(normal @ centroid)
@@ -227,6 +224,28 @@ class GeometricDrawerDetector:
             if support >= min_support:
                 found.append(Detection2D((x - 0.5, y - 0.5, x + w - 0.5, y + h - 0.5), support, "handle"))
         return found
+
+
+def _ransac_plane(points: np.ndarray, threshold: float, iterations: int, rng: np.random.Generator,
+                  scoring: int = 2000) -> tuple[np.ndarray, float]:
+    """The plane through three random points that has the most points within ``threshold`` among (up to)
+    ``scoring`` of them, all hypotheses scored at once. Seeded numpy rather than open3d's
+    ``segment_plane``, whose threads make its choice vary from run to run."""
+    if len(points) > scoring:
+        judges = points[rng.choice(len(points), scoring, replace=False)]
+    else:
+        judges = points
+    triples = points[rng.integers(0, len(points), (iterations, 3))]
+    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
+    length = np.linalg.norm(normals, axis=1)
+    keep = length > 1e-12
+    if not np.any(keep):
+        raise DrawerPerceptionError("every RANSAC sample of the depth points was degenerate (collinear)")
+    normals = normals[keep] / length[keep, None]
+    offsets = -np.einsum("ij,ij->i", normals, triples[keep, 0])
+    counts = np.count_nonzero(np.abs(judges @ normals.T + offsets) < threshold, axis=0)
+    best = int(np.argmax(counts))
+    return normals[best], float(offsets[best])
 
 
 def _median5(image: np.ndarray, axis: int) -> np.ndarray:

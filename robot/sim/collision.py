@@ -42,7 +42,7 @@ def triangles_intersect_box(box: OrientedBox, corners: np.ndarray) -> np.ndarray
     """
     half = np.asarray(box.half_extents, dtype=float)
     rotation, centre = box.pose[:3, :3], box.pose[:3, 3]
-    v = (np.asarray(corners, dtype=float) - centre) @ rotation  # triangle corners in the box frame
+    v = np.einsum("nkj,ji->nki", np.asarray(corners, dtype=float) - centre, rotation)  # in the box frame
     hit = np.all((v.min(axis=1) <= half) & (v.max(axis=1) >= -half), axis=1)
     v = v[hit]
     edges = (v[:, 1] - v[:, 0], v[:, 2] - v[:, 1], v[:, 0] - v[:, 2])

@@ -74,7 +74,7 @@ class HandCameraRenderer:
         """Colour (H, W, 3) uint8 and depth (H, W) float32 metres seen from ``camera_pose`` (map <- optical)."""
         rotation = camera_pose[:3, :3].astype(np.float32)
         self._rays[:, :3] = camera_pose[:3, 3]
-        self._rays[:, 3:] = self._pixel_rays @ rotation.T
+        np.einsum("nk,jk->nj", self._pixel_rays, rotation, out=self._rays[:, 3:])  # no BLAS threads
         hits = self.raycaster.cast_rays(self._rays)
         hit = hits.hit
         depth = np.where(hit, hits.t, np.float32(0.0))

@@ -16,9 +16,9 @@ from robot.sim.collision import OrientedBox
 
 FOOTPRINT_MARGIN = 0.05
 """Clearance added around Spot's body rectangle on every side (metres)."""
-STEP_CLEARANCE = 0.05
+STEP_CLEARANCE = SPOT.step_height
 """Things lower than this above the feet are stepped over, not collided with (metres)."""
-BODY_TOP = 0.18
+BODY_TOP = SPOT.top_height - SPOT.body_height
 """Top of the footprint volume above the body origin: the body with the stowed arm (metres)."""
 STOWED_HAND_IN_BODY = make_pose(translation=(0.55, 0.0, 0.12))
 """body <- hand with the arm stowed: gripper resting on the body's front, pointing forward."""

@@ -22,6 +22,9 @@ from missions.blueprint import STATUS_COLORS, default_blueprint, score_colors, t
 from missions.recorder import HEARTBEAT, VIEWER_GRACE_S, RecorderInputError, RerunRecorder, recording_hint
 from robot.interface import CameraIntrinsics, RobotState
 
+# A warning from Rerun (a component it could not convert) is an error: the writer counts it.
+pytestmark = pytest.mark.filterwarnings("error::rerun.error_utils.RerunWarning")
+
 
 class Countdown(py_trees.behaviour.Behaviour):
     """RUNNING for ``ticks`` ticks, then ``result`` with a reason."""

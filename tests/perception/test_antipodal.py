@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from perception.antipodal import AntipodalSampler, GripperModel
+from perception.antipodal import CLOSING, FINGER_LEFT, PALM, AntipodalSampler, GripperModel
 from perception.grasps import GraspEstimator, Grasps, PointsError
 from robot.interface import GRIPPER_MAX_OPENING
 from tests.perception.grasp_shapes import box_points, cylinder_points, grid_points
@@ -35,7 +35,7 @@ def points_in_gripper(grasps: Grasps, points: np.ndarray, gripper: GripperModel)
     counts = []
     for pose, width, depth in zip(grasps.poses, grasps.widths, grasps.depths):
         local = (points - pose[:3, 3]) @ pose[:3, :3]
-        boxes = gripper.boxes(width, depth)[:3]  # fingers and palm
+        boxes = gripper.boxes(width, depth)[FINGER_LEFT : PALM + 1]  # fingers and palm
         inside = np.all((local[:, None] >= boxes[:, 0]) & (local[:, None] <= boxes[:, 1]), axis=2)
         counts.append(int(inside.any(axis=1).sum()))
     return np.asarray(counts)
@@ -59,8 +59,11 @@ def test_a_tall_box_is_grasped_across_a_short_side_with_antipodal_contacts():
     # antipodal: the closing axis lies in the friction cones of two opposite faces' normals
     assert np.all(np.abs(grasps.closing_axes).max(axis=1) > FRICTION_CONE_COS)
     assert np.all(np.abs(grasps.closing_axes).max(axis=1) > 0.98), "and in practice along the face normal"
-    low, high = points.min(axis=0), points.max(axis=0)
-    assert np.all((grasps.translations >= low) & (grasps.translations <= high))
+    for pose, width, depth in zip(grasps.poses, grasps.widths, grasps.depths):
+        local = (points - pose[:3, 3]) @ pose[:3, :3]
+        low, high = SAMPLER.gripper.boxes(width, depth)[CLOSING]
+        held = local[np.all((local >= low) & (local <= high), axis=1)]
+        assert len(held) > 0 and held[:, 1].max() > 0.025 and held[:, 1].min() < -0.025, "a face at each finger"
     assert np.all(np.abs(np.einsum("ki,ki->k", grasps.approaches, grasps.closing_axes)) < 1e-9)
 
 
@@ -89,12 +92,14 @@ def test_a_can_on_a_table_is_closed_on_horizontally_through_its_axis():
     grasps = SAMPLER.estimate(can, table)
 
     assert len(grasps) >= 5
-    closing = grasps.closing_axes
-    assert np.all(np.abs(closing[:, 2]) < 0.1), "the table leaves no room under the can"
-    across = np.cross(closing, [0.0, 0.0, 1.0])
-    across /= np.linalg.norm(across, axis=1, keepdims=True)
-    miss = np.abs(np.einsum("ki,ki->k", grasps.translations - base, across))
-    assert np.all(miss < SAMPLER.gripper.finger_width / 2), "the fingers straddle the axis"
+    assert np.all(np.abs(grasps.closing_axes[:, 2]) < 0.1), "the table leaves no room under the can"
+    axis = base + np.linspace(0.0, 0.12, 121)[:, None] * [0.0, 0.0, 1.0]
+    for pose, width, depth in zip(grasps.poses, grasps.widths, grasps.depths):
+        local = (axis - pose[:3, 3]) @ pose[:3, :3]
+        low, high = SAMPLER.gripper.boxes(width, depth)[CLOSING]
+        between = np.all((local >= low) & (local <= high), axis=1)
+        assert between.any(), "the can's axis runs between the fingers"
+        assert np.all(np.abs(local[:, 1]) < 0.005), "midway between them"
     assert np.all(np.abs(grasps.widths - (0.066 + 2 * SAMPLER.gripper.clearance)) < 0.005)
     assert np.all(points_in_gripper(grasps, table, SAMPLER.gripper) == 0)
 

@@ -142,12 +142,12 @@ def test_no_valid_pose_raises_and_counts_the_failed_checks():
     big_table = scene([room_points(spacing=0.05, rng=rng), table], target)
     obstacles = ObstacleMap.from_scan(big_table.points, big_table.target_mask)
 
-    with pytest.raises(NoBodyPoseError, match="32 footprint in collision") as raised:
+    with pytest.raises(NoBodyPoseError, match="64 footprint in collision") as raised:
         plan_body_poses(big_table.target_points, obstacles)
 
-    assert raised.value.failures["collision_free"] == 32
+    assert raised.value.failures["collision_free"] == 64
     assert set(raised.value.failures) == {"in_bounds", "collision_free", "line_of_sight"}
-    assert len(raised.value.candidates) == 32 and not any(c.valid for c in raised.value.candidates)
+    assert len(raised.value.candidates) == 64 and not any(c.valid for c in raised.value.candidates)
     assert isinstance(raised.value, ValueError)
 
 
