@@ -7,11 +7,17 @@ viewer URL, a second stream with the same recording id streams to the live viewe
 thread: a gRPC sink with nobody listening buffers and then blocks ``log()``, and that must stall
 neither the tick loop nor the file.
 
-Queue policy. The per-tick tree snapshot (graph and status changes), flushes and the end of the
-recording are never dropped, so the file holds one tree row per tick. Everything else (artifacts,
-robot state, blackboard, text, scalars) is dropped and counted in :attr:`RerunRecorder.dropped`
-when ``max_queue`` items are already waiting. The live viewer is best effort: anything is dropped
-there when its own queue is full (:attr:`RerunRecorder.viewer_dropped`); the file is the record.
+Queue policy. ``max_queue`` bounds the items waiting for the writer. The per-tick tree snapshot
+(graph and status changes), text at WARN and above (errors, the mission's outcome), flushes and
+the end of the recording are essential: they are small and queued even past the bound, so the
+file holds one tree row per tick. Everything else (artifacts, robot state, blackboard, INFO text,
+scalars) is dropped and counted in :attr:`RerunRecorder.dropped` when
+``max_queue`` items are already waiting, so a writer that falls behind sheds artifacts first. The
+live viewer is best effort: anything is dropped there when its own queue is full
+(:attr:`RerunRecorder.viewer_dropped`); the file is the record.
+
+To keep the writer cheap, blackboard values are logged when their text changes, and robot values
+when they change or every :data:`HEARTBEAT` states (plots draw them as steps).
 
 Arrays are queued by reference, not copied (copying a large cloud costs the caller more than the
 whole logging budget): do not write into an array after logging it.
@@ -57,6 +63,7 @@ Structure = tuple[tuple[uuid.UUID, str, int], ...]
 
 LEVELS = ("TRACE", "DEBUG", "INFO", "WARN", "ERROR", "CRITICAL")
 _LEVEL_ALIASES = {"WARNING": "WARN", "FATAL": "CRITICAL"}
+_ESSENTIAL_LEVELS = frozenset({"WARN", "ERROR", "CRITICAL"})
 _STOP = object()
 VIEWER_GRACE_S = 2.0
 """How long ``close()`` waits for the live viewer before giving up on what it has not sent."""
@@ -693,7 +700,8 @@ class RerunRecorder:
         normal = _LEVEL_ALIASES.get(str(level).upper(), str(level).upper())
         if normal not in LEVELS:
             raise RecorderInputError(f"level: expected one of {', '.join(LEVELS)}, got {level!r}")
-        self._submit(self._converter.text, (_path(path), str(message), normal))
+        item = (self._when, self._converter.text, (_path(path), str(message), normal))
+        self._pipeline.submit(item, essential=normal in _ESSENTIAL_LEVELS)
 
     def scalar(self, path: str, value: float) -> None:
         """A number plotted over time."""

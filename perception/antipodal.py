@@ -127,7 +127,8 @@ class _Candidates:
 class AntipodalSampler:
     """Antipodal grasp sampling with collision checks (a :class:`GraspEstimator`).
 
-    Deterministic: every call draws from a fresh generator seeded with ``seed``.
+    Its grasps' poses are hand poses at the tool centre point (their depth is the gripper's tip
+    overhang). Deterministic: every call draws from a fresh generator seeded with ``seed``.
     """
 
     gripper: GripperModel = field(default_factory=GripperModel)

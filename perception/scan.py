@@ -181,7 +181,9 @@ class _PlyElement:
 def read_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Vertex positions (N, 3) float64 and colours (N, 3) in 0..1 of a PLY file (ascii or binary).
 
-    Point clouds and meshes both work (faces after the vertices are ignored).
+    Point clouds and meshes both work (faces after the vertices are ignored). Not open3d's reader:
+    on a truncated binary file it returns zero-filled points with only a warning, and it misreads
+    float colours, so a corrupt scan would pass silently.
     """
     path = Path(path)
     try:

@@ -41,7 +41,7 @@ class GeometricDetectorConfig:
     recess_thickness: tuple[float, float] = (0.015, 0.09)  # shorter side of a cup handle (seams are thinner)
     min_fill: float = 0.6  # share of its width x height on the plane a front's region covers
     max_handle_spread: float = 0.02  # a handle's face is parallel to its front (a crossing surface is not)
-    min_handle_support: float = 0.5  # share of a protrusion's surroundings that must be front
+    min_handle_support: float = 0.7  # share of a protrusion's surroundings that must be front
     min_recess_support: float = 0.85  # a recess must be enclosed by front
     min_front_pixels: int = 300
     min_handle_pixels: int = 20

@@ -6,6 +6,7 @@ import socket
 import threading
 import time
 import uuid
+import warnings
 from collections import defaultdict
 from dataclasses import replace
 from pathlib import Path
@@ -16,6 +17,7 @@ import pytest
 import rerun as rr
 from py_trees.common import Status
 from rerun.chunk import RrdReader
+from rerun.error_utils import RerunWarning
 
 from behaviours.recording import Recorder
 from missions.blueprint import STATUS_COLORS, default_blueprint, score_colors, tree_layout
@@ -23,7 +25,7 @@ from missions.recorder import HEARTBEAT, VIEWER_GRACE_S, RecorderInputError, Rer
 from robot.interface import CameraIntrinsics, RobotState
 
 # A warning from Rerun (a component it could not convert) is an error: the writer counts it.
-pytestmark = pytest.mark.filterwarnings("error::rerun.error_utils.RerunWarning")
+pytestmark = pytest.mark.filterwarnings(f"error::{RerunWarning.__module__}.RerunWarning")
 
 
 class Countdown(py_trees.behaviour.Behaviour):
@@ -220,24 +222,29 @@ def test_a_full_queue_drops_and_counts_instead_of_blocking_but_keeps_the_tree(tm
                 recorder.set_time(tick, 0.1 * tick, 0.0)
                 recorder.points("world/cloud", np.zeros((10, 3)))
             assert recorder.dropped == 10 - 4
-            for tick in range(10, 20):  # the queue is full, the tree goes in all the same
+            for tick in range(10, 20):  # the queue is full: the tree and warnings go in all the same
                 recorder.set_time(tick, 0.1 * tick, 0.0)
                 root.tick_once()
                 recorder.log_tree(root)
-            assert recorder.dropped == 10 - 4
+                recorder.text("log", f"tick {tick}", level="INFO")
+                recorder.text("errors", f"tick {tick}", level="ERROR")
+            assert recorder.dropped == 10 - 4 + 10
     recording = Recording(path)
     assert recording.column("/world/cloud", "tick") == [0, 1, 2, 3]
     assert recording.column("/tree", "tick") == list(range(10, 20))
+    assert recording.column("/errors", "tick") == list(range(10, 20))
+    assert not recording.batches["/log"]
 
 
-@pytest.mark.filterwarnings("ignore:RRD file has no footer")  # it gets one at close()
 def test_flush_makes_everything_so_far_readable_while_the_run_goes_on(tmp_path):
     path = tmp_path / "flush.rrd"
     with RerunRecorder(path, recording_name="flush") as recorder:
         recorder.set_time(0, 0.0, 0.0)
         recorder.log_tree(tiny_tree())
         assert recorder.flush(timeout=10.0)
-        assert Recording(path).column("/tree", "tick") == [0]
+        with warnings.catch_warnings():  # the file gets its footer (chunk index) at close()
+            warnings.filterwarnings("ignore", "RRD file has no footer", RerunWarning)
+            assert Recording(path).column("/tree", "tick") == [0]
 
 
 def test_close_is_idempotent_and_later_calls_do_nothing(tmp_path):
