@@ -119,3 +119,18 @@ class ReportNotFound(py_trees.behaviour.Behaviour):
             self.feedback_message = (f"the object is in none of the {len(drawers)} drawer(s) tried "
                                      f"({cabinets})")
         return Status.FAILURE
+
+
+class ReportFinding(Skill):
+    """Records where the object was found (text log and a 3D marker); its message is the result."""
+
+    def __init__(self, name: str = "report finding", *, found_key: str = keys.FOUND):
+        super().__init__(name, reads={"found": found_key})
+
+    def steps(self):
+        finding = self.require("found")
+        self.recorder.text("mission/finding", finding.describe())
+        self.recorder.points("world/finding", finding.position[None], colors=[255, 220, 0], radii=0.04,
+                             labels=[finding.query])
+        self.feedback_message = finding.describe()
+        yield from ()

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from behaviours import keys
 from behaviours.skill import Compute, Skill, SkillFailure
-from perception.geometry import look_at_pose, transform_points
 from perception.query import match_query
 from perception.relocalize import observed_target, segment_near
+from perception.viewpoints import hand_look_at
 
 
 class LocalizeObject(Skill):
@@ -50,9 +50,8 @@ class ObserveTarget(Skill):
 
     def steps(self):
         target = self.require("target")
-        body = self.robot.state().body_pose
-        eye = transform_points(body, [[0.45, 0.0, 0.45]])[0]
-        yield self.robot.move_hand([look_at_pose(eye, target.centroid)])
+        look = hand_look_at(self.robot.state().body_pose, target.centroid, hand_height=0.45, extension=0.25)
+        yield self.robot.move_hand([look])
         capture = self.robot.capture_hand()
         self.recorder.camera("world/hand_camera", capture.intrinsics, capture.camera_pose)
         self.recorder.image("world/hand_camera/color", capture.color)

@@ -10,6 +10,7 @@ from perception.geometry import frame_from_x_axis, make_pose, transform_points
 from robot.interface import GRIPPER_MAX_OPENING, SPOT
 
 PREGRASP_BACKOFF = 0.12  # metres behind the grasp along its approach direction
+APPROACH_START = 0.3  # where the straight-in approach starts, and where a failed grasp backs off to
 LIFT_HEIGHT = 0.15
 
 
@@ -32,13 +33,18 @@ class GraspObject(Skill):
     def steps(self):
         choice = self.require("choice")
         grasp = choice.grasp_pose
-        opening = min(GRIPPER_MAX_OPENING, choice.grasp_width + 0.04)
-        yield self.robot.set_gripper(opening)
-        yield self.robot.move_hand([offset_along_approach(grasp, -PREGRASP_BACKOFF), grasp])
-        yield self.robot.set_gripper(0.0)
-        if not self.robot.state().holding:
-            self.write("lost", True)
-            raise SkillFailure("the gripper closed on nothing: the object is not where expected")
+        retreat = offset_along_approach(grasp, -APPROACH_START)
+        yield self.robot.set_gripper(min(GRIPPER_MAX_OPENING, choice.grasp_width + 0.04))
+        try:
+            yield self.robot.move_hand([retreat, offset_along_approach(grasp, -PREGRASP_BACKOFF), grasp])
+            yield self.robot.set_gripper(0.0)
+            if not self.robot.state().holding:
+                self.write("lost", True)
+                raise SkillFailure("the gripper closed on nothing: the object is not where expected")
+        except SkillFailure:  # back off before the next attempt, so the arm does not sweep the scene
+            yield self.robot.set_gripper(GRIPPER_MAX_OPENING)
+            yield self.robot.move_hand([retreat])
+            raise
         lift = grasp.copy()
         lift[2, 3] += LIFT_HEIGHT
         yield self.robot.move_hand([lift])

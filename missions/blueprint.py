@@ -91,7 +91,8 @@ def default_blueprint() -> rrb.Blueprint:
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Spatial3DView(name="map", origin=WORLD),
-                rrb.TimeSeriesView(name="time series", origin="/"),
+                rrb.TimeSeriesView(name="time series", origin="/", contents=[
+                    "+ /**", f"- /{WORLD}/**", f"- /{TREE}/**", f"- /{BLACKBOARD}/**"]),
                 row_shares=[3, 1],
             ),
             rrb.Vertical(
@@ -102,5 +103,6 @@ def default_blueprint() -> rrb.Blueprint:
             ),
             column_shares=[3, 2],
         ),
+        rrb.TimePanel(timeline="robot_time"),
         collapse_panels=False,
     )

@@ -18,6 +18,7 @@ import py_trees
 from py_trees.common import Status
 
 from behaviours.context import Resources
+from behaviours.safety import SafetyGuard
 
 
 @dataclass(frozen=True)
@@ -81,6 +82,7 @@ class Executive:
         self.max_robot_time = max_robot_time
         self.on_tick = on_tick
         self._last_status: dict[int, Status] = {}
+        self._last_success = ""  # the message of the last leaf that succeeded
 
     def run(self, blackboard: dict[str, Any] | None = None) -> MissionResult:
         """Set the tree up, tick it until it finishes, and report how it ended."""
@@ -110,7 +112,7 @@ class Executive:
                     break
                 self._wait(clock, self.resources.workers.busy())
             if self.root.status == Status.SUCCESS:
-                reason = self.root.feedback_message or "mission complete"
+                reason = self._last_success or "mission complete"
             elif not reason:
                 failed_leaf, reason = self._cause(failures)
         except KeyboardInterrupt:
@@ -151,6 +153,9 @@ class Executive:
                 skill_times[node.name] = skill_times.get(node.name, 0.0) + self.period
             if status == Status.FAILURE and previous != Status.FAILURE and not node.children:
                 failures.append(LeafFailure(node.name, _path_of(node), node.feedback_message, now))
+            if (status == Status.SUCCESS and previous != Status.SUCCESS and not node.children
+                    and node.feedback_message and not isinstance(node, SafetyGuard)):
+                self._last_success = node.feedback_message
             self._last_status[id(node)] = status
 
     def _cause(self, failures: list[LeafFailure]) -> tuple[str, str]:

@@ -64,6 +64,7 @@ Structure = tuple[tuple[uuid.UUID, str, int], ...]
 LEVELS = ("TRACE", "DEBUG", "INFO", "WARN", "ERROR", "CRITICAL")
 _LEVEL_ALIASES = {"WARNING": "WARN", "FATAL": "CRITICAL"}
 _ESSENTIAL_LEVELS = frozenset({"WARN", "ERROR", "CRITICAL"})
+_VIEWER_SCHEMES = ("rerun://", "rerun+http://", "rerun+https://")
 _STOP = object()
 VIEWER_GRACE_S = 2.0
 """How long ``close()`` waits for the live viewer before giving up on what it has not sent."""
@@ -199,7 +200,8 @@ class _Pipeline:
         if self._viewer is not None:  # connecting blocks while nobody listens: do it in the lane
             end_viewer = partial(self._viewer.end, VIEWER_GRACE_S)
             self.viewer_lane = _Lane("recorder-viewer", self._write_viewer, max_queue, end_viewer)
-        self.file_lane = _Lane("recorder-file", self._write_file, max_queue, partial(self._file.end, close_timeout))
+        self.file_lane = _Lane("recorder-file", self._write_file, max_queue,
+                               partial(self._file.end, close_timeout))
         self._close_timeout = close_timeout
 
     def submit(self, item: tuple[When, Callable[..., list[Record]], tuple], essential: bool) -> None:
@@ -221,7 +223,8 @@ class _Pipeline:
         if self.viewer_lane is not None and self._viewer is not None:
             if not self.viewer_lane.stop(VIEWER_GRACE_S):
                 _log.warning("recorder: the live viewer is not keeping up; it misses the end of the run")
-                threading.Thread(target=self._viewer.abandon, name="recorder-viewer-abandon", daemon=True).start()
+                threading.Thread(target=self._viewer.abandon, name="recorder-viewer-abandon",
+                                 daemon=True).start()
 
     def _write_file(self, item: tuple[When, Callable[..., list[Record]], tuple]) -> None:
         when, convert, args = item
@@ -306,14 +309,17 @@ class _Converter:
         steps = rr.SeriesLines.from_fields(interpolation_mode="StepAfter")  # values are logged on change
         return [
             (WORLD, (rr.ViewCoordinates.RIGHT_HAND_Z_UP,), True),
-            (ROBOT_BODY, (rr.TransformAxes3D(0.4), rr.Boxes3D(half_sizes=[half], colors=[(230, 190, 40)])), True),
+            (ROBOT_BODY, (rr.TransformAxes3D(0.4), rr.Boxes3D(half_sizes=[half], colors=[(230, 190, 40)])),
+             True),
             (ROBOT_HAND, (rr.TransformAxes3D(0.15),), True),
-            (f"{ROBOT_PLOTS}/flags", (rr.SeriesLines(names=_FLAG_NAMES, interpolation_mode="StepAfter"),), True),
+            (f"{ROBOT_PLOTS}/flags", (rr.SeriesLines(names=_FLAG_NAMES, interpolation_mode="StepAfter"),),
+             True),
             (f"{ROBOT_PLOTS}/gripper_opening", (steps,), True),
             (f"{ROBOT_PLOTS}/battery", (steps,), True),
         ]
 
-    def tree(self, structure: Structure, statuses: tuple[Status, ...], feedbacks: tuple[str, ...]) -> list[Record]:
+    def tree(self, structure: Structure, statuses: tuple[Status, ...],
+             feedbacks: tuple[str, ...]) -> list[Record]:
         if structure is not self._last_structure:
             self._last_layout = self._layouts.get(structure) or self._layout(structure)
             self._last_structure = structure
@@ -326,11 +332,13 @@ class _Converter:
             current[node_id] = status
             before = previous.get(node_id, Status.INVALID)
             if status is not before:
-                lines.append(f"{name}: {before.value} -> {status.value}" + (f" ({feedback})" if feedback else ""))
+                reason = f" ({feedback})" if feedback else ""
+                lines.append(f"{name}: {before.value} -> {status.value}{reason}")
                 failed = failed or status is Status.FAILURE
         self._statuses = current
         if lines:  # one entry per tick, one line per change: one log call however many changed
-            records.append((TREE_CHANGES, (rr.TextLog("\n".join(lines), level="WARN" if failed else "INFO"),), False))
+            changes = rr.TextLog("\n".join(lines), level="WARN" if failed else "INFO")
+            records.append((TREE_CHANGES, (changes,), False))
         return records
 
     def _layout(self, structure: Structure) -> _TreeLayout:
@@ -410,10 +418,12 @@ class _Converter:
     @staticmethod
     def arrows(path: str, origins: np.ndarray, vectors: np.ndarray, colors: np.ndarray | None,
                labels: list[str] | None) -> list[Record]:
-        return [(path, (rr.Arrows3D(origins=origins, vectors=vectors, colors=_rgb(colors), labels=labels),), False)]
+        arrows = rr.Arrows3D(origins=origins, vectors=vectors, colors=_rgb(colors), labels=labels)
+        return [(path, (arrows,), False)]
 
     @staticmethod
-    def boxes3d(path: str, centers: np.ndarray, half_sizes: np.ndarray, labels: list[str] | None) -> list[Record]:
+    def boxes3d(path: str, centers: np.ndarray, half_sizes: np.ndarray,
+                labels: list[str] | None) -> list[Record]:
         return [(path, (rr.Boxes3D(centers=centers, half_sizes=half_sizes, labels=labels),), False)]
 
     @staticmethod
@@ -432,8 +442,10 @@ class _Converter:
         return [(path, (_transform(pose), pinhole), False)]
 
     @staticmethod
-    def boxes2d(path: str, boxes: np.ndarray, labels: list[str] | None, colors: np.ndarray | None) -> list[Record]:
-        boxes2d = rr.Boxes2D(array=boxes, array_format=rr.Box2DFormat.XYXY, labels=labels, colors=_rgb(colors))
+    def boxes2d(path: str, boxes: np.ndarray, labels: list[str] | None,
+                colors: np.ndarray | None) -> list[Record]:
+        boxes2d = rr.Boxes2D(array=boxes, array_format=rr.Box2DFormat.XYXY, labels=labels,
+                             colors=_rgb(colors))
         return [(path, (boxes2d,), False)]
 
     @staticmethod
@@ -445,8 +457,8 @@ class _Converter:
         return [(path, (rr.Scalars(value),), False)]
 
 
-def _open(application_id: str, recording_id: str, name: str, sink: Any,
-          blueprint: rrb.Blueprint) -> rr.RecordingStream:
+def _open(application_id: str, recording_id: str, name: str, blueprint: rrb.Blueprint,
+          sink: Any) -> rr.RecordingStream:
     """A recording stream of its own (not the global one) on ``sink``, with its name and blueprint."""
     stream = rr.RecordingStream(application_id, recording_id=recording_id)
     stream.set_sinks(sink, default_blueprint=blueprint)
@@ -514,8 +526,10 @@ def _per_item(name: str, value: object, count: int) -> np.ndarray:
 
 
 def _radii(radii: float | np.ndarray | None, count: int) -> float | np.ndarray | None:
-    if radii is None or isinstance(radii, (int, float)):
-        return radii
+    if radii is None:
+        return None
+    if np.ndim(radii) == 0:
+        return _number("radii", radii)
     return _per_item("radii", radii, count)
 
 
@@ -528,8 +542,8 @@ def _number(name: str, value: object) -> float:
 
 def _pose(name: str, pose: object) -> np.ndarray:
     array = np.asarray(pose)
-    if array.shape != (4, 4) or array.dtype.kind != "f":
-        raise RecorderInputError(f"{name}: expected a 4x4 float pose, got {_describe(pose)}")
+    if array.shape != (4, 4) or array.dtype.kind not in "fiu":
+        raise RecorderInputError(f"{name}: expected a numeric 4x4 pose, got {_describe(pose)}")
     return array
 
 
@@ -545,7 +559,8 @@ class _TreeSnapshot:
         self._parents: list[int] = []
         self._structure: Structure = ()
 
-    def take(self, root: py_trees.behaviour.Behaviour) -> tuple[Structure, tuple[Status, ...], tuple[str, ...]]:
+    def take(self, root: py_trees.behaviour.Behaviour
+             ) -> tuple[Structure, tuple[Status, ...], tuple[str, ...]]:
         nodes, parents = [], []
         stack = [(root, -1)]
         while stack:
@@ -557,7 +572,8 @@ class _TreeSnapshot:
         names = [node.name for node in nodes]
         if nodes != self._nodes or parents != self._parents or names != self._names:
             self._nodes, self._parents, self._names = nodes, parents, names
-            self._structure = tuple((node.id, name, parent) for node, name, parent in zip(nodes, names, parents))
+            self._structure = tuple((node.id, name, parent)
+                                    for node, name, parent in zip(nodes, names, parents))
         return (self._structure, tuple(node.status for node in nodes),
                 tuple(node.feedback_message for node in nodes))
 
@@ -570,6 +586,11 @@ class RerunRecorder:
     Implements :class:`behaviours.recording.Recorder` for the leaves, plus what the executive
     logs every tick (:meth:`set_time`, :meth:`log_tree`, :meth:`log_blackboard`,
     :meth:`log_robot_state`). Close it (or use it as a context manager) to finish the file.
+
+    ``viewer_url`` (``rerun+http://HOST:PORT/proxy``) also streams to a live viewer, best effort;
+    ``max_queue`` bounds the items waiting for the writer (see the module's queue policy);
+    ``blueprint`` replaces :func:`missions.blueprint.default_blueprint`; ``close_timeout`` is how
+    long :meth:`close` waits for the writer to finish the file.
     """
 
     def __init__(self, path: Path | str, *, recording_name: str, application_id: str = "spot-compose",
@@ -580,17 +601,16 @@ class RerunRecorder:
             raise RecorderInputError(f"path: expected a file ending in .rrd, got {str(path)!r}")
         if not isinstance(max_queue, int) or max_queue < 1:
             raise RecorderInputError(f"max_queue: expected a positive int, got {max_queue!r}")
-        if viewer_url is not None and not viewer_url.startswith(("rerun://", "rerun+http://", "rerun+https://")):
+        if viewer_url is not None and not viewer_url.startswith(_VIEWER_SCHEMES):
             raise RecorderInputError("viewer_url: expected rerun+http://HOST:PORT/proxy (or rerun://, "
                                      f"rerun+https://), got {viewer_url!r}")
         path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
         self.recording_id = str(uuid.uuid4())
         blueprint = blueprint if blueprint is not None else default_blueprint()
-        open_file = partial(_open, application_id, self.recording_id, recording_name, rr.FileSink(path), blueprint)
-        open_viewer = (partial(_open, application_id, self.recording_id, recording_name, rr.GrpcSink(viewer_url),
-                               blueprint)
-                       if viewer_url is not None else None)
+        opener = partial(_open, application_id, self.recording_id, recording_name, blueprint)
+        open_file = partial(opener, rr.FileSink(path))
+        open_viewer = partial(opener, rr.GrpcSink(viewer_url)) if viewer_url is not None else None
         self._converter = _Converter()
         self._tree = _TreeSnapshot()
         self._pipeline = _Pipeline(open_file, open_viewer, max_queue, close_timeout)
@@ -613,7 +633,8 @@ class RerunRecorder:
         """Log the tree as a graph coloured by status, and its status changes; never dropped."""
         root = getattr(root, "root", root)
         if not isinstance(root, py_trees.behaviour.Behaviour):
-            raise RecorderInputError(f"root: expected a py_trees Behaviour or BehaviourTree, got {_describe(root)}")
+            raise RecorderInputError("root: expected a py_trees Behaviour or BehaviourTree, "
+                                     f"got {_describe(root)}")
         self._pipeline.submit((self._when, self._converter.tree, self._tree.take(root)), essential=True)
 
     def log_blackboard(self, values: Mapping[str, object]) -> None:
@@ -654,7 +675,8 @@ class RerunRecorder:
         """3D arrows from ``origins`` along ``vectors``."""
         origins, vectors = _rows("origins", origins, 3), _rows("vectors", vectors, 3)
         if len(origins) != len(vectors):
-            raise RecorderInputError(f"origins, vectors: expected as many of each, got {len(origins)} and {len(vectors)}")
+            raise RecorderInputError(f"origins, vectors: expected as many of each, got {len(origins)} "
+                                     f"and {len(vectors)}")
         count = len(origins)
         self._submit(self._converter.arrows, (_path(path), origins, vectors, _colors(colors, count),
                                               _labels(labels, count)))
@@ -666,7 +688,8 @@ class RerunRecorder:
         if len(centers) != len(half_sizes):
             raise RecorderInputError(f"centers, half_sizes: expected as many of each, got "
                                      f"{len(centers)} and {len(half_sizes)}")
-        self._submit(self._converter.boxes3d, (_path(path), centers, half_sizes, _labels(labels, len(centers))))
+        labels = _labels(labels, len(centers))
+        self._submit(self._converter.boxes3d, (_path(path), centers, half_sizes, labels))
 
     def image(self, path: str, rgb: np.ndarray) -> None:
         """A colour image, (H, W, 3) uint8 RGB."""
@@ -679,7 +702,8 @@ class RerunRecorder:
         """A metric depth image (H, W) in metres, 0 = invalid."""
         depth = np.asarray(depth)
         if depth.ndim != 2 or depth.dtype.kind not in "fu":
-            raise RecorderInputError(f"depth: expected an (H, W) depth image in metres, got {_describe(depth)}")
+            raise RecorderInputError(f"depth: expected an (H, W) depth image in metres, "
+                                     f"got {_describe(depth)}")
         self._submit(self._converter.depth, (_path(path), depth))
 
     def camera(self, path: str, intrinsics: CameraIntrinsics, pose: np.ndarray) -> None:
@@ -693,7 +717,8 @@ class RerunRecorder:
         """2D boxes in pixel coordinates (x0, y0, x1, y1)."""
         boxes = _rows("boxes_xyxy", boxes_xyxy, 4)
         count = len(boxes)
-        self._submit(self._converter.boxes2d, (_path(path), boxes, _labels(labels, count), _colors(colors, count)))
+        self._submit(self._converter.boxes2d,
+                     (_path(path), boxes, _labels(labels, count), _colors(colors, count)))
 
     def text(self, path: str, message: str, level: str = "INFO") -> None:
         """A line of the text log; ``level`` one of TRACE, DEBUG, INFO, WARN(ING), ERROR, CRITICAL."""

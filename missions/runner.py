@@ -13,11 +13,13 @@ from behaviours.context import Perception, Resources, Workers
 from missions.executive import Executive, MissionResult
 from missions.fetch import FetchConfig, build_fetch_tree, fetch_blackboard
 from missions.recorder import RerunRecorder
+from missions.search import SearchConfig, build_search_tree, search_blackboard
 from perception.antipodal import AntipodalSampler
+from perception.drawers import GeometricDrawerDetector
 from perception.text_encoder import MiniLMEncoder
 from robot.interface import Robot
 
-MISSIONS = ("fetch",)
+MISSIONS = ("fetch", "search")
 
 
 @dataclass
@@ -36,10 +38,12 @@ class RunOptions:
 
 
 def default_perception(seed: int) -> dict[str, Callable]:
-    """The CPU perception backends that work on this machine."""
+    """The CPU perception backends that work on this machine (the zero-shot detector has no CPU
+    default: a simulated run passes the simulator's, a robot run an OWLv2 folder)."""
     return {
         "text_encoder": MiniLMEncoder,
         "grasp_estimator": lambda: AntipodalSampler(seed=seed),
+        "drawer_detector": GeometricDrawerDetector,
     }
 
 
@@ -47,7 +51,14 @@ def build_tree(mission: str, recovery: bool = True) -> py_trees.behaviour.Behavi
     """The tree of a named mission."""
     if mission == "fetch":
         return build_fetch_tree(FetchConfig(recovery=recovery))
+    if mission == "search":
+        return build_search_tree(SearchConfig(recovery=recovery))
     raise ValueError(f"unknown mission {mission!r}; known: {', '.join(MISSIONS)}")
+
+
+def initial_blackboard(mission: str, query: str, scan_folder: Path) -> dict[str, object]:
+    """What the named mission's tree needs on the blackboard before its first tick."""
+    return (fetch_blackboard if mission == "fetch" else search_blackboard)(query, scan_folder)
 
 
 def run_mission(mission: str, query: str, robot: Robot, scan_folder: Path,
@@ -66,7 +77,7 @@ def run_mission(mission: str, query: str, robot: Robot, scan_folder: Path,
                           **({"recorder": recorder} if recorder else {}))
     executive = Executive(tree, resources, rate_hz=options.rate_hz, on_tick=options.on_tick)
     try:
-        result = executive.run(fetch_blackboard(query, scan_folder))
+        result = executive.run(initial_blackboard(mission, query, scan_folder))
     finally:
         workers.shutdown()
         if recorder is not None:

@@ -12,7 +12,7 @@
                         close, object in this drawer?
               Sequence: close drawer again (if left open), fail
           report not found
-        stow arm
+        stow arm, report finding
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from py_trees.decorators import ForEach, Retry
 
 from behaviours import keys
 from behaviours.conditions import Skip
-from behaviours.inspect_drawer import InspectDrawer, ObjectInThisDrawer, ReportNotFound
+from behaviours.inspect_drawer import InspectDrawer, ObjectInThisDrawer, ReportFinding, ReportNotFound
 from behaviours.load_scan import LoadScan
 from behaviours.localize_cabinets import LocalizeCabinets
 from behaviours.look_at_cabinet import DetectDrawers, FuseDrawers, PlanViewpoints
@@ -94,6 +94,7 @@ def build_search_tree(config: SearchConfig = SearchConfig()) -> py_trees.behavio
             ReportNotFound(),
         ]),
         StowArm(),
+        ReportFinding(),
     ])
     return guarded("search", mission)
 

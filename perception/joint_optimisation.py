@@ -68,12 +68,14 @@ def joint_scores(
     reach: float = SPOT.arm_reach,
     shoulder: tuple[float, float, float] = SPOT.shoulder,
     behind_tolerance: float = 0.1,
+    max_upward: float = 0.3,
 ) -> np.ndarray:
     """(B, K) joint scores of every body pose with every grasp; infeasible pairs are -inf.
 
     A pair is infeasible when the grasp position is farther than ``reach`` from that body's shoulder
-    (``shoulder`` in the body frame), or when the grasp approaches from behind the robot:
-    cos(robot->target, approach) < -``behind_tolerance``.
+    (``shoulder`` in the body frame), when the grasp approaches from behind the robot:
+    cos(robot->target, approach) < -``behind_tolerance``, or from below: the approach's upward
+    component exceeds ``max_upward`` (the arm reaches down or across, never up from the floor).
     """
     grasp_scores = _array(grasp_scores, "grasp_scores", (None,))
     count = len(grasp_scores)
@@ -95,7 +97,8 @@ def joint_scores(
     )
     shoulders = body_poses[:, :3, :3] @ np.asarray(shoulder, dtype=float) + body_poses[:, :3, 3]
     distance = np.linalg.norm(shoulders[:, None, :] - grasp_positions[None, :, :], axis=2)
-    feasible = (distance <= reach) & (alignment >= -behind_tolerance)
+    upward = grasp_approach[:, 2] / np.linalg.norm(grasp_approach, axis=1)
+    feasible = (distance <= reach) & (alignment >= -behind_tolerance) & (upward <= max_upward)[None, :]
     return np.where(feasible, scores, -np.inf)
 
 

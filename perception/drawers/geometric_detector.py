@@ -39,7 +39,7 @@ class GeometricDetectorConfig:
     handle_length: tuple[float, float] = (0.015, 0.45)  # longer side of a handle
     handle_thickness: tuple[float, float] = (0.008, 0.09)  # shorter side of a bar or knob
     recess_thickness: tuple[float, float] = (0.015, 0.09)  # shorter side of a cup handle (seams are thinner)
-    min_fill: float = 0.6  # share of its width x height on the plane a front's region covers
+    min_fill: float = 0.6  # share of its width x height on the plane a front's or handle's region covers
     max_handle_spread: float = 0.02  # a handle's face is parallel to its front (a crossing surface is not)
     min_handle_support: float = 0.7  # share of a protrusion's surroundings that must be front
     min_recess_support: float = 0.85  # a recess must be enclosed by front
@@ -195,9 +195,9 @@ class GeometricDrawerDetector:
         return found
 
     def _handles(self, mask, in_plane, valid, depth, rays: _Rays, plane: _Plane, *, recessed: bool) -> list[Detection2D]:
-        """Handles: 8-connected regions of ``mask`` (pixels proud of, or recessed into, the plane) of a
-        handle's size, roughly parallel to the plane, whose surroundings are mostly front; confidence =
-        that share of front."""
+        """Handles: 8-connected, compact regions of ``mask`` (pixels proud of, or recessed into, the plane)
+        of a handle's size, roughly parallel to the plane, whose surroundings are mostly front;
+        confidence = that share of front."""
         cfg = self.config
         height, width = mask.shape
         thickness_range = cfg.recess_thickness if recessed else cfg.handle_thickness
@@ -215,7 +215,7 @@ class GeometricDrawerDetector:
             size = _footprint(labels, label, (x, y, w, h), depth, rays, plane)
             thin, long = sorted((size.across, size.along))
             if not (_within(long, cfg.handle_length) and _within(thin, thickness_range)
-                    and size.spread <= cfg.max_handle_spread):
+                    and size.spread <= cfg.max_handle_spread and size.area >= cfg.min_fill * thin * long):
                 continue
             r0, r1, c0, c1 = max(y - ring, 0), min(y + h + ring, height), max(x - ring, 0), min(x + w + ring, width)
             region = (labels[r0:r1, c0:c1] == label).astype(np.uint8)

@@ -28,19 +28,22 @@ def test_grasp_approaches_closes_and_lifts(choice):
     assert names == ["set_gripper", "move_hand", "set_gripper", "move_hand"]
     opening = robot.calls[0][1][0]
     assert choice.grasp_width < opening <= 0.175
-    pregrasp, grasp = robot.calls[1][1][0]
+    start, pregrasp, grasp = robot.calls[1][1][0]
     assert np.allclose(grasp, choice.grasp_pose)
-    assert pregrasp[0, 3] < grasp[0, 3]  # backed off against the approach (x) axis
+    assert start[0, 3] < pregrasp[0, 3] < grasp[0, 3]  # straight in along the approach (x) axis
+    assert np.allclose(start[1:3, 3], grasp[1:3, 3])
     lift = robot.calls[3][1][0][0]
     assert lift[2, 3] > grasp[2, 3]
 
 
-def test_grasp_closing_on_nothing_fails_and_flags_the_object_lost(choice):
+def test_grasp_closing_on_nothing_fails_flags_the_object_lost_and_backs_off(choice):
     robot = FakeRobot(holding_after_close=False)
     leaf = GraspObject()
     assert tick_until_done(leaf, resources_for(robot)) == Status.FAILURE
     assert "closed on nothing" in leaf.feedback_message
     assert py_trees.blackboard.Blackboard.get(keys.TARGET_LOST) is True
+    assert [name for name, _ in robot.calls][-2:] == ["set_gripper", "move_hand"]  # open, back off
+    assert robot.calls[-1][1][0][0][0, 3] < choice.grasp_pose[0, 3]
 
 
 def test_grasp_fails_when_the_arm_collides(choice):

@@ -69,7 +69,8 @@ class Recording:
         self.batches: dict[str, list] = defaultdict(list)
         self.static: dict[str, list] = defaultdict(list)
         for chunk in self.reader.stream():
-            (self.static if chunk.is_static else self.batches)[chunk.entity_path].append(chunk.to_record_batch())
+            batches = self.static if chunk.is_static else self.batches
+            batches[chunk.entity_path].append(chunk.to_record_batch())
 
     def column(self, entity: str, name: str) -> list:
         return [value for batch in self.batches[entity] if name in batch.schema.names
@@ -81,7 +82,8 @@ class Recording:
 
     def texts(self, entity: str) -> list[str]:
         """The text log's lines (an entry may hold several)."""
-        return [line for texts in self.column(entity, "TextLog:text") for text in texts for line in text.split("\n")]
+        texts = [text for row in self.column(entity, "TextLog:text") for text in row]
+        return [line for text in texts for line in text.split("\n")]
 
 
 TICKS = 6
@@ -151,7 +153,8 @@ def test_artifacts_are_logged_as_the_matching_archetypes(run_recording):
         "/world/scan": "Points3D:positions", "/world/grasps": "Arrows3D:vectors",
         "/world/axis": "Arrows3D:origins", "/world/drawers": "Boxes3D:half_sizes",
         "/world/hand_camera": "Pinhole:image_from_camera", "/world/hand_camera/color": "Image:buffer",
-        "/world/hand_camera/depth": "DepthImage:meter", "/world/hand_camera/color/handles": "Boxes2D:half_sizes",
+        "/world/hand_camera/depth": "DepthImage:meter",
+        "/world/hand_camera/color/handles": "Boxes2D:half_sizes",
         "/plots/grasp_score": "Scalars:scalars",
     }
     for entity, component in expected.items():
@@ -172,14 +175,16 @@ def test_pose_arrows_are_coloured_by_score(run_recording):
 
 
 def test_blackboard_values_are_logged_only_when_they_change(run_recording):
-    assert run_recording.column("/blackboard/fetch/target", "TextDocument:text") == [["ndarray float64(100, 3)"]]
+    target = run_recording.column("/blackboard/fetch/target", "TextDocument:text")
+    assert target == [["ndarray float64(100, 3)"]]
     assert run_recording.column("/blackboard/fetch/attempt", "TextDocument:text") == [["0"], ["1"]]
     assert run_recording.column("/blackboard/fetch/attempt", "tick") == [0, 3]
 
 
 def test_robot_state_is_logged_when_it_changes_with_conditions_as_text(run_recording):
     assert run_recording.column("/world/robot/body", "tick") == [0, 1, 2]  # walked, then stood
-    assert run_recording.column("/world/robot/body", "Transform3D:translation")[-1] == [pytest.approx([0.2, 0, 0])]
+    translations = run_recording.column("/world/robot/body", "Transform3D:translation")
+    assert translations[-1] == [pytest.approx([0.2, 0, 0])]
     assert run_recording.column("/robot/gripper_opening", "Scalars:scalars") == [[pytest.approx(0.05)]]
     assert run_recording.texts("/robot/faults") == ["robot: e-stopped"]
     assert run_recording.column("/robot/faults", "tick") == [4]
@@ -197,7 +202,8 @@ def test_an_unchanged_robot_value_is_logged_again_now_and_then(tmp_path):
 def test_the_recording_carries_its_name_and_the_default_blueprint(run_recording):
     assert run_recording.static_column("/__properties", "RecordingInfo:name") == [["tiny run"]]
     assert run_recording.reader.blueprints(), "no blueprint in the file"
-    blueprint = [chunk.entity_path for chunk in run_recording.reader.stream(store=run_recording.reader.blueprints()[0])]
+    store = run_recording.reader.blueprints()[0]
+    blueprint = [chunk.entity_path for chunk in run_recording.reader.stream(store=store)]
     assert sum(path.startswith("/view/") and path.count("/") == 2 for path in blueprint) >= 6
 
 
@@ -301,7 +307,8 @@ def test_a_live_viewer_gets_the_stream_and_the_file_is_still_written(tmp_path):
 def test_an_absent_viewer_delays_neither_logging_nor_the_file(tmp_path):
     path = tmp_path / "absent.rrd"
     started = time.monotonic()
-    recorder = RerunRecorder(path, recording_name="absent", viewer_url=f"rerun+http://127.0.0.1:{free_port()}/proxy")
+    nobody = f"rerun+http://127.0.0.1:{free_port()}/proxy"
+    recorder = RerunRecorder(path, recording_name="absent", viewer_url=nobody)
     for tick in range(20):
         recorder.set_time(tick, 0.1 * tick, 0.0)
         recorder.log_tree(tiny_tree())

@@ -104,7 +104,8 @@ def test_the_vectorised_grid_matches_the_formula_pair_by_pair():
         shoulder = (bodies[b] @ [0.29, 0.0, 0.19, 1.0])[:3]
         for k in range(100):
             cos = robot_to_target @ approach[k] / np.linalg.norm(robot_to_target) / np.linalg.norm(approach[k])
-            feasible = np.linalg.norm(shoulder - positions[k]) <= 0.98 and cos >= -0.1
+            upward = approach[k, 2] / np.linalg.norm(approach[k])
+            feasible = np.linalg.norm(shoulder - positions[k]) <= 0.98 and cos >= -0.1 and upward <= 0.3
             expected = grasp_scores[k] + 0.01 * body_scores[b] + 0.02 * np.tanh(cos) if feasible else -np.inf
             assert scores[b, k] == pytest.approx(expected)
     assert 0 < np.isinf(scores).sum() < scores.size  # both kinds occur in this draw
@@ -132,3 +133,13 @@ def test_bad_exclusions_are_named():
         best_pairs(np.zeros((2, 2)), exclude=np.zeros((3, 2), dtype=bool))
     with pytest.raises(ValueError, match="outside the scores' shape"):
         best_pairs(np.zeros((2, 2)), exclude=[(2, 0)])
+
+
+def test_a_grasp_approaching_from_below_is_infeasible():
+    body = np.eye(4)
+    body[:3, 3] = [0.0, 0.0, 0.52]
+    target = np.array([0.8, 0.0, 0.3])
+    approaches = np.array([[1.0, 0.0, 0.0], [0.6, 0.0, 0.8], [0.6, 0.0, -0.8]])  # level, from below, from above
+    scores = joint_scores(np.full(3, 0.5), approaches, np.tile(target, (3, 1)), body[None], np.zeros(1), target)
+    assert np.isfinite(scores[0, 0]) and np.isfinite(scores[0, 2])
+    assert scores[0, 1] == -np.inf
