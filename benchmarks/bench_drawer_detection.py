@@ -54,7 +54,7 @@ def score(found, truth, threshold: float) -> tuple[int, int, int]:
     return hits, len(found), len(truth)
 
 
-def bench_geometric(views: int, seed: int) -> None:
+def bench_geometric(views: int, seed: int, noise: float) -> None:
     rng = np.random.default_rng(seed)
     detector = GeometricDrawerDetector()
     times, axis_times, match_times, axis_errors, position_errors = [], [], [], [], []
@@ -64,7 +64,7 @@ def bench_geometric(views: int, seed: int) -> None:
     for view in range(views):
         scene, pose = random_view(rng)
         noisy = view % 2 == 1
-        capture = render(scene, pose, noise=0.003 if noisy else 0.0, dropout=0.02 if noisy else 0.0, seed=view)
+        capture = render(scene, pose, noise=noise if noisy else 0.0, dropout=0.02 if noisy else 0.0, seed=view)
         start = time.perf_counter()
         found = detector.detect(capture)
         times.append(time.perf_counter() - start)
@@ -95,7 +95,7 @@ def bench_geometric(views: int, seed: int) -> None:
     fuse_time = time.perf_counter() - start
 
     times_ms = 1000 * np.array(times)
-    print(f"geometric detector, {views} views of 640x480 (half with 3 mm noise + 2 % dropouts):")
+    print(f"geometric detector, {views} views of 640x480 (half with {1000 * noise:.0f} mm depth noise and 2 % dropouts):")
     print(f"  time per image: median {np.median(times_ms):.1f} ms, p95 {np.percentile(times_ms, 95):.1f} ms, "
           f"max {times_ms.max():.1f} ms (target <= 300 ms)")
     for name, (hits, found_count, truth_count) in counts.items():
@@ -143,10 +143,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--views", type=int, default=40)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--noise", type=float, default=0.003, help="depth noise (m) of the noisy half of the views")
     parser.add_argument("--yolo-repeats", type=int, default=10)
     parser.add_argument("--no-yolo", action="store_true")
     args = parser.parse_args()
-    bench_geometric(args.views, args.seed)
+    bench_geometric(args.views, args.seed, args.noise)
     if not args.no_yolo:
         bench_yolo(args.yolo_repeats)
 

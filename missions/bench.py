@@ -33,6 +33,7 @@ class Trial:
     robot_time: float
     wall_time: float
     delivered: bool  # ground truth: the object ended up near the start
+    failures: list[str]  # every leaf failure of the run, recovered or not, "leaf: reason"
 
 
 def _delivered(site, start: np.ndarray, tolerance: float = 1.5) -> bool:
@@ -55,7 +56,8 @@ def run_fetch_trial(seed: int, cell: tuple[Difficulty, Difficulty], recovery: bo
     trial = Trial(seed, target.label, cell[0].value, cell[1].value, result.success and delivered,
                   result.failed_leaf, result.reason if result.success <= delivered else
                   "mission reported success but the object is not at the start",
-                  result.robot_time, result.wall_time, delivered)
+                  result.robot_time, result.wall_time, delivered,
+                  [f"{f.leaf}: {f.reason}" for f in result.failures if not f.leaf.startswith("give up")])
     return trial, result.compute_times
 
 

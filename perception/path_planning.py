@@ -16,7 +16,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from perception.body_planning import ObstacleMap
-from perception.geometry import planar_pose
+from perception.geometry import planar_pose, yaw_of
 from robot.interface import SPOT, SpotGeometry
 
 MARGIN_COST = 5.0
@@ -155,6 +155,28 @@ def _approach_start(grid: OccupancyGrid, goal_pose: np.ndarray, distance: float,
     return pose
 
 
+def turn_radius(geometry: SpotGeometry = SPOT) -> float:
+    """Clearance the body needs to turn on the spot: half its diagonal."""
+    return float(np.hypot(geometry.body_length / 2, geometry.body_width / 2))
+
+
+def _back_out(grid: OccupancyGrid, start_pose: np.ndarray, geometry: SpotGeometry) -> np.ndarray | None:
+    """Where to reverse to first when the body stands too close to something to turn (say, right
+    after walking up to a table): straight back until it can turn. None when it can turn already."""
+    start = np.asarray(start_pose, dtype=float)
+    needed, half_width = turn_radius(geometry), geometry.body_width / 2
+    if grid.clearance_at(start[None, :2, 3])[0] >= needed:
+        return None
+    for distance in np.arange(0.1, 1.01, 0.1):
+        pose = start @ planar_pose(-distance, 0.0, 0.0)
+        inside = grid.cells(pose[None, :2, 3])[1][0]
+        if not inside or _segment_clearance(grid, start[:2, 3], pose[None, :2, 3])[0] < half_width:
+            return None
+        if grid.clearance_at(pose[None, :2, 3])[0] >= needed:
+            return pose
+    return None
+
+
 def plan_path(
     start_pose: np.ndarray,
     goal_pose: np.ndarray,
@@ -188,6 +210,10 @@ def plan_path(
             raise NoPathError(f"{name} pose at {np.round(xy, 2).tolist()} is {room:.2f} m from the nearest obstacle; "
                               f"the body needs {half_width:.2f} m")
 
+    backed = _back_out(grid, start_pose, geometry)
+    if backed is not None:
+        return [backed] + plan_path(backed, goal_pose, grid, clearance=clearance,
+                                    final_approach=final_approach, geometry=geometry)
     approach = _approach_start(grid, goal_pose, final_approach, half_width)
     if approach is not None:
         before = plan_path(start_pose, approach, grid, clearance=clearance, final_approach=0.0,
@@ -212,8 +238,26 @@ def plan_path(
         points = np.stack([start, goal])
 
     corners = points[shortcut(points, grid, half_width + clearance)]
-    height = float(goal_pose[2, 3])
-    heading = np.diff(corners, axis=0)
-    waypoints = [planar_pose(x, y, float(np.arctan2(dy, dx)), height)
-                 for (x, y), (dx, dy) in zip(corners[1:-1], heading[:-1])]
+    return _turn_then_walk(corners, float(goal_pose[2, 3]), start_pose, goal_pose)
+
+
+def _turn_then_walk(corners: np.ndarray, height: float, start_pose: np.ndarray,
+                    goal_pose: np.ndarray) -> list[np.ndarray]:
+    """Waypoints that turn in place at each corner and walk forwards along each segment, so the
+    long body sweeps no more than its width while it moves; the last one is the goal pose."""
+    waypoints: list[np.ndarray] = []
+    heading = yaw_of(start_pose)
+    for here, there in zip(corners[:-1], corners[1:]):
+        step = there - here
+        if np.linalg.norm(step) < 1e-6:
+            continue
+        direction = float(np.arctan2(step[1], step[0]))
+        if abs(np.angle(np.exp(1j * (direction - heading)))) > 1e-3:
+            waypoints.append(planar_pose(here[0], here[1], direction, height))  # turn on the spot
+        waypoints.append(planar_pose(there[0], there[1], direction, height))
+        heading = direction
+    if waypoints:
+        waypoints.pop()  # the goal pose replaces the arrival at the last corner
+        if abs(np.angle(np.exp(1j * (yaw_of(goal_pose) - heading)))) > 1e-3:
+            waypoints.append(planar_pose(corners[-1][0], corners[-1][1], heading, height))
     return waypoints + [np.asarray(goal_pose, dtype=float).copy()]

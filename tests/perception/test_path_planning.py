@@ -52,7 +52,7 @@ def test_the_path_walks_around_the_table_and_ends_exactly_at_the_goal(room_map):
     assert clearance.min() >= HALF_WIDTH + 0.1 - 0.05  # the preferred margin, up to the grid's cell
     length = np.linalg.norm(np.diff(along, axis=0), axis=1).sum()
     assert 3.5 < length < 5.5  # straight through would be 3.5 m; around a corner of the table ~4.4 m
-    assert len(waypoints) <= 4  # shortcut to a few straight segments
+    assert len({tuple(np.round(w[:2, 3], 6)) for w in waypoints}) <= 4  # a few straight segments
 
 
 def test_the_obstacle_map_of_body_planning_leads_to_the_best_body_pose(room, room_map):
@@ -65,23 +65,29 @@ def test_the_obstacle_map_of_body_planning_leads_to_the_best_body_pose(room, roo
     assert cKDTree(room_map.footprint_points).query(route(far_side, waypoints))[0].min() >= HALF_WIDTH
 
 
-def test_intermediate_waypoints_head_along_the_path(room_map):
+def test_the_body_turns_on_the_spot_and_walks_forwards(room_map):
     waypoints = plan_path(START, BEHIND_TABLE, room_map, final_approach=0.0)
 
-    previous = START[:2, 3]
-    for waypoint in waypoints[:-1]:
-        step = waypoint[:2, 3] - previous
-        assert yaw_of(waypoint) == pytest.approx(np.arctan2(step[1], step[0]))
+    previous = START
+    for waypoint in waypoints:
+        step = waypoint[:2, 3] - previous[:2, 3]
+        if np.linalg.norm(step) > 1e-9:  # a walk: no turning on the way, heading along the step
+            assert yaw_of(waypoint) == pytest.approx(yaw_of(previous))
+            assert yaw_of(waypoint) == pytest.approx(np.arctan2(step[1], step[0]))
         np.testing.assert_allclose(waypoint[:3, 2], [0, 0, 1], atol=1e-12)
         assert waypoint[2, 3] == BEHIND_TABLE[2, 3]
-        previous = waypoint[:2, 3]
+        previous = waypoint
 
 
-def test_a_free_straight_line_is_a_single_waypoint(room_map):
-    goal = planar_pose(1.5, 5.5, 0.0, 0.52)
-    waypoints = plan_path(planar_pose(1.5, 1.5, 0.0, 0.52), goal, room_map, final_approach=0.0)
+def test_a_free_straight_line_is_one_walk_between_two_turns(room_map):
+    start, goal = planar_pose(1.5, 1.5, 0.0, 0.52), planar_pose(1.5, 5.5, 0.0, 0.52)
+    waypoints = plan_path(start, goal, room_map, final_approach=0.0)
 
-    assert len(waypoints) == 1 and np.array_equal(waypoints[0], goal)
+    assert len(waypoints) == 3 and np.array_equal(waypoints[-1], goal)
+    turn, walk = waypoints[0], waypoints[1]
+    np.testing.assert_allclose(turn[:2, 3], start[:2, 3])
+    np.testing.assert_allclose(walk[:2, 3], goal[:2, 3])
+    assert yaw_of(turn) == pytest.approx(np.pi / 2) and yaw_of(walk) == pytest.approx(np.pi / 2)
 
 
 def test_the_path_takes_a_doorway_wide_enough_for_the_body():
@@ -160,3 +166,12 @@ def test_the_last_stretch_walks_straight_in_along_the_goal_heading(room_map):
     step = goal[:2, 3] - before[:2, 3]
     assert np.isclose(np.linalg.norm(step), 0.6)
     assert np.allclose(step / np.linalg.norm(step), goal[:2, 0])  # forwards along the heading
+
+
+def test_a_body_too_close_to_turn_first_backs_straight_out(room_map):
+    facing_table = planar_pose(3.5, 3.1 - 0.5, np.pi / 2, 0.52)  # too close to turn: 0.5 < 0.6 m
+    waypoints = plan_path(facing_table, planar_pose(1.0, 1.0, 0.0, 0.52), room_map)
+
+    backed = waypoints[0]
+    assert yaw_of(backed) == pytest.approx(np.pi / 2)  # same heading: reversing, not turning
+    assert backed[1, 3] < facing_table[1, 3] and backed[0, 3] == pytest.approx(3.5)
