@@ -34,6 +34,8 @@ class GiveUpChoice(py_trees.behaviour.Behaviour):
     """Marks the current choice as failed (its body pose, or just the pair) and fails, so the
     enclosing retry takes the next one. Put it after the leaf it recovers in a Selector."""
 
+    bookkeeping = True  # its failure only steers the retry: results do not list it
+
     def __init__(self, name: str, *, scope: str, plan_key: str = keys.PLAN,
                  choice_key: str = keys.CHOICE):
         if scope not in ("body", "pair"):

@@ -57,7 +57,7 @@ def run_fetch_trial(seed: int, cell: tuple[Difficulty, Difficulty], recovery: bo
                   result.failed_leaf, result.reason if result.success <= delivered else
                   "mission reported success but the object is not at the start",
                   result.robot_time, result.wall_time, delivered,
-                  [f"{f.leaf}: {f.reason}" for f in result.failures if not f.leaf.startswith("give up")])
+                  [f"{f.leaf}: {f.reason}" for f in result.failures])
     return trial, result.compute_times
 
 

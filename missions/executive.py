@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Protocol
 
 import py_trees
 from py_trees.common import Status
@@ -60,6 +60,15 @@ class MissionResult:
         return "\n".join(lines)
 
 
+class RunRecorder(Protocol):
+    """What the executive records each tick (missions.recorder.RerunRecorder implements it)."""
+
+    def set_time(self, tick: int, robot_time: float, wall_time: float) -> None: ...
+    def log_tree(self, root: py_trees.behaviour.Behaviour) -> None: ...
+    def log_robot_state(self, state) -> None: ...
+    def log_blackboard(self, values: dict[str, object]) -> None: ...
+
+
 def _path_of(node: py_trees.behaviour.Behaviour) -> str:
     names = []
     while node is not None:
@@ -72,12 +81,14 @@ class Executive:
     """Runs one mission tree to completion against a robot."""
 
     def __init__(self, root: py_trees.behaviour.Behaviour, resources: Resources, *,
-                 rate_hz: float = 10.0, max_robot_time: float = 900.0,
+                 run_recorder: RunRecorder | None = None, rate_hz: float = 10.0,
+                 max_robot_time: float = 900.0,
                  on_tick: Callable[[py_trees.behaviour.Behaviour, int], None] | None = None):
         if rate_hz <= 0:
             raise ValueError(f"rate_hz must be positive, got {rate_hz}")
         self.root = root
         self.resources = resources
+        self.run_recorder = run_recorder
         self.period = 1.0 / rate_hz
         self.max_robot_time = max_robot_time
         self.on_tick = on_tick
@@ -100,8 +111,8 @@ class Executive:
                 if now - robot_start > self.max_robot_time:
                     reason, failed_leaf = f"mission exceeded {self.max_robot_time:.0f} s of robot time", "executive"
                     break
-                if hasattr(recorder, "set_time"):
-                    recorder.set_time(ticks, now - robot_start, time.monotonic() - wall_start)
+                if self.run_recorder is not None:
+                    self.run_recorder.set_time(ticks, now - robot_start, time.monotonic() - wall_start)
                 self.root.tick_once()
                 ticks += 1
                 self._collect(failures, skill_times, now - robot_start)
@@ -151,7 +162,8 @@ class Executive:
             status = node.status
             if status == Status.RUNNING and not node.children:
                 skill_times[node.name] = skill_times.get(node.name, 0.0) + self.period
-            if status == Status.FAILURE and previous != Status.FAILURE and not node.children:
+            if (status == Status.FAILURE and previous != Status.FAILURE and not node.children
+                    and not getattr(node, "bookkeeping", False)):
                 failures.append(LeafFailure(node.name, _path_of(node), node.feedback_message, now))
             if (status == Status.SUCCESS and previous != Status.SUCCESS and not node.children
                     and node.feedback_message and not isinstance(node, SafetyGuard)):
@@ -159,16 +171,13 @@ class Executive:
             self._last_status[id(node)] = status
 
     def _cause(self, failures: list[LeafFailure]) -> tuple[str, str]:
-        """The leaf whose failure ended the mission: the guard if it tripped, else the last one."""
-        meaningful = [f for f in failures if not f.leaf.startswith("give up")]
+        """The leaf whose failure ended the mission: the last one that failed."""
         if not failures:
             return self.root.name, self.root.feedback_message or "the tree failed"
-        last = (meaningful or failures)[-1]
-        return last.leaf, last.reason
+        return failures[-1].leaf, failures[-1].reason
 
     def _record(self, robot) -> None:
-        recorder = self.resources.recorder
-        if hasattr(recorder, "log_tree"):
-            recorder.log_tree(self.root)
-            recorder.log_robot_state(robot.state())
-            recorder.log_blackboard(dict(py_trees.blackboard.Blackboard.storage))
+        if self.run_recorder is not None:
+            self.run_recorder.log_tree(self.root)
+            self.run_recorder.log_robot_state(robot.state())
+            self.run_recorder.log_blackboard(dict(py_trees.blackboard.Blackboard.storage))

@@ -75,7 +75,8 @@ def run_mission(mission: str, query: str, robot: Robot, scan_folder: Path,
     workers = Workers()
     resources = Resources(robot=robot, workers=workers, perception=perception,
                           **({"recorder": recorder} if recorder else {}))
-    executive = Executive(tree, resources, rate_hz=options.rate_hz, on_tick=options.on_tick)
+    executive = Executive(tree, resources, run_recorder=recorder, rate_hz=options.rate_hz,
+                          on_tick=options.on_tick)
     try:
         result = executive.run(initial_blackboard(mission, query, scan_folder))
     finally:

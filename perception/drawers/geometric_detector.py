@@ -135,20 +135,26 @@ class GeometricDrawerDetector:
         """The pixels on ``plane`` and the fronts (among pixels not ``claimed`` by an earlier plane) and
         handles found on it; fronts without a handle are dropped unless ``bare_fronts``.
 
-        Front pixels must lie on the plane after a 5-pixel median along the row and along the column:
-        that keeps the thin seams between fronts (a median along a seam stays behind the plane) while
-        it suppresses depth noise and single dropouts."""
+        Front pixels must lie on the plane after a 15-pixel median along their row and along their column:
+        that keeps the thin seams between fronts (a median along a seam stays behind the plane) while it
+        suppresses depth noise and dropouts. Tolerances grow with the plane's measured depth noise."""
         cfg = self.config
+        noise = plane.noise
+        on_tolerance = max(cfg.plane_distance, 2.0 * noise)
+        seam_tolerance = max(cfg.seam_distance, 2.5 * _LINE_MEDIAN_SIGMA * noise)
         n = plane.normal.astype(np.float32)
         signed = depth * (n[0] * rays.x[None, :] + n[1] * rays.y[:, None] + n[2]) + np.float32(plane.offset)
-        in_plane = valid & (np.abs(signed) < cfg.plane_distance)
+        in_plane = valid & (np.abs(signed) < on_tolerance)
         behind = np.where(valid, signed, np.float32(-1.0))  # no depth counts as a deep seam
-        seam_tolerance = max(cfg.seam_distance, 2.0 * plane.noise)
-        core = (np.abs(_median5(behind, axis=1)) < seam_tolerance) & (np.abs(_median5(behind, axis=0)) < seam_tolerance)
-        proud = valid & (signed >= cfg.handle_offset[0]) & (signed <= cfg.handle_offset[1])
-        recessed = valid & (signed <= -cfg.recess_depth[0]) & (signed >= -cfg.recess_depth[1])
-        handles = self._handles(proud, in_plane, valid, depth, rays, plane, recessed=False)
-        handles += self._handles(recessed, in_plane, valid, depth, rays, plane, recessed=True)
+        core = (np.abs(_line_median(behind, axis=1)) < seam_tolerance) & (
+            np.abs(_line_median(behind, axis=0)) < seam_tolerance)
+        proud_from = max(cfg.handle_offset[0], 1.2 * on_tolerance)
+        recess_from = max(cfg.recess_depth[0], 1.2 * on_tolerance)
+        proud = valid & (signed >= proud_from) & (signed <= cfg.handle_offset[1])
+        recessed = valid & (signed <= -recess_from) & (signed >= -cfg.recess_depth[1])
+        max_spread = cfg.max_handle_spread + 2.6 * noise  # 2.6 sigma: the 10-90 % width of the noise
+        handles = self._handles(proud, in_plane, valid, depth, rays, plane, max_spread, recessed=False)
+        handles += self._handles(recessed, in_plane, valid, depth, rays, plane, max_spread, recessed=True)
         fronts = self._fronts(core & ~claimed, depth, rays, plane)
         if not cfg.bare_fronts:
             fronts = [f for f in fronts if any(_contains(f.box, h.center) for h in handles)]
@@ -194,9 +200,10 @@ class GeometricDrawerDetector:
             found.append(Detection2D(box, min(fill, 1.0) * (cfg.border_penalty if cut else 1.0), "drawer"))
         return found
 
-    def _handles(self, mask, in_plane, valid, depth, rays: _Rays, plane: _Plane, *, recessed: bool) -> list[Detection2D]:
+    def _handles(self, mask, in_plane, valid, depth, rays: _Rays, plane: _Plane, max_spread: float, *,
+                 recessed: bool) -> list[Detection2D]:
         """Handles: 8-connected, compact regions of ``mask`` (pixels proud of, or recessed into, the plane)
-        of a handle's size, roughly parallel to the plane, whose surroundings are mostly front;
+        of a handle's size, roughly parallel to the plane (``max_spread``), whose surroundings are mostly front;
         confidence = that share of front."""
         cfg = self.config
         height, width = mask.shape
@@ -215,7 +222,7 @@ class GeometricDrawerDetector:
             size = _footprint(labels, label, (x, y, w, h), depth, rays, plane)
             thin, long = sorted((size.across, size.along))
             if not (_within(long, cfg.handle_length) and _within(thin, thickness_range)
-                    and size.spread <= cfg.max_handle_spread and size.area >= cfg.min_fill * thin * long):
+                    and size.spread <= max_spread and size.area >= cfg.min_fill * thin * long):
                 continue
             r0, r1, c0, c1 = max(y - ring, 0), min(y + h + ring, height), max(x - ring, 0), min(x + w + ring, width)
             region = (labels[r0:r1, c0:c1] == label).astype(np.uint8)
@@ -248,15 +255,28 @@ def _ransac_plane(points: np.ndarray, threshold: float, iterations: int, rng: np
     return normals[best], float(offsets[best])
 
 
-def _median5(image: np.ndarray, axis: int) -> np.ndarray:
-    """Median of each pixel and its two neighbours either side along ``axis`` (edges replicated), by
-    the min/max network med3(e, max(min(a, b), min(c, d)), min(max(a, b), max(c, d)))."""
-    padded = np.pad(image, [(2, 2) if i == axis else (0, 0) for i in range(2)], mode="edge")
+def _med3(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    return np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
+
+
+def _shifted(image: np.ndarray, offsets, axis: int) -> list[np.ndarray]:
+    """Copies of ``image`` moved by each offset along ``axis`` (edge pixels replicated)."""
+    reach = max(abs(o) for o in offsets)
+    padded = np.pad(image, [(reach, reach) if i == axis else (0, 0) for i in range(2)], mode="edge")
     size = image.shape[axis]
-    a, b, c, d, e = (padded[:, i:i + size] if axis == 1 else padded[i:i + size] for i in (0, 1, 3, 4, 2))
-    low = np.maximum(np.minimum(a, b), np.minimum(c, d))
-    high = np.minimum(np.maximum(a, b), np.maximum(c, d))
-    return np.maximum(np.minimum(e, low), np.minimum(np.maximum(e, low), high))
+    return [padded[:, reach + o:reach + o + size] if axis == 1 else padded[reach + o:reach + o + size] for o in offsets]
+
+
+_LINE_MEDIAN_SIGMA = 0.4
+"""About how much of Gaussian noise's sigma :func:`_line_median` leaves."""
+
+
+def _line_median(image: np.ndarray, axis: int) -> np.ndarray:
+    """A robust 15-pixel median along ``axis``: the median of three 5-pixel medians (centred at -5, 0, +5),
+    each by the min/max network med3(e, max(min(a, b), min(c, d)), min(max(a, b), max(c, d)))."""
+    a, b, e, c, d = _shifted(image, (-2, -1, 0, 1, 2), axis)
+    median5 = _med3(e, np.maximum(np.minimum(a, b), np.minimum(c, d)), np.minimum(np.maximum(a, b), np.maximum(c, d)))
+    return _med3(*_shifted(median5, (-5, 0, 5), axis))
 
 
 def _contains(box, point) -> bool:

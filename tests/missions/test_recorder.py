@@ -7,7 +7,6 @@ import threading
 import time
 import uuid
 import warnings
-from collections import defaultdict
 from dataclasses import replace
 from pathlib import Path
 
@@ -16,13 +15,13 @@ import py_trees
 import pytest
 import rerun as rr
 from py_trees.common import Status
-from rerun.chunk import RrdReader
 from rerun.error_utils import RerunWarning
 
 from behaviours.recording import Recorder
 from missions.blueprint import STATUS_COLORS, default_blueprint, score_colors, tree_layout
 from missions.recorder import HEARTBEAT, VIEWER_GRACE_S, RecorderInputError, RerunRecorder, recording_hint
 from robot.interface import CameraIntrinsics, RobotState
+from tests.recordings import Recording
 
 # A warning from Rerun (a component it could not convert) is an error: the writer counts it.
 pytestmark = pytest.mark.filterwarnings(f"error::{RerunWarning.__module__}.RerunWarning")
@@ -59,31 +58,6 @@ def walked(x: float) -> np.ndarray:
     pose = np.eye(4)
     pose[0, 3] = x
     return pose
-
-
-class Recording:
-    """What a .rrd file holds, by entity path: its record batches (time-indexed and static)."""
-
-    def __init__(self, path: Path):
-        self.reader = RrdReader(path)
-        self.batches: dict[str, list] = defaultdict(list)
-        self.static: dict[str, list] = defaultdict(list)
-        for chunk in self.reader.stream():
-            batches = self.static if chunk.is_static else self.batches
-            batches[chunk.entity_path].append(chunk.to_record_batch())
-
-    def column(self, entity: str, name: str) -> list:
-        return [value for batch in self.batches[entity] if name in batch.schema.names
-                for value in batch.column(name).to_pylist()]
-
-    def static_column(self, entity: str, name: str) -> list:
-        return [value for batch in self.static[entity] if name in batch.schema.names
-                for value in batch.column(name).to_pylist()]
-
-    def texts(self, entity: str) -> list[str]:
-        """The text log's lines (an entry may hold several)."""
-        texts = [text for row in self.column(entity, "TextLog:text") for text in row]
-        return [line for text in texts for line in text.split("\n")]
 
 
 TICKS = 6

@@ -1,0 +1,106 @@
+"""Fetch, end to end on the simulator: the object comes back, every tick is recorded, and bad
+input ends the run with a clear reason, the robot stopped and the recording complete."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from missions.cli import main
+from missions.runner import RunOptions, run_mission
+from missions.simulation import simulated_site
+from perception.text_encoder import MiniLMEncoder
+from robot.interface import CommandStatus
+from robot.sim.world_model import Difficulty
+from tests.recordings import Recording
+
+EASY, MEDIUM = Difficulty.EASY, Difficulty.MEDIUM
+
+
+@pytest.fixture(scope="session")
+def encoder():
+    return MiniLMEncoder()
+
+
+@pytest.fixture(scope="session")
+def workdir(tmp_path_factory):
+    return tmp_path_factory.mktemp("fetch")
+
+
+def site_for(seed, workdir, encoder, **cell):
+    return simulated_site(seed, scans_dir=workdir / "scans", text_encoder=encoder, **cell)
+
+
+def run(site, query, workdir, encoder, seed, **options):
+    return run_mission("fetch", query, site.robot, site.scan_folder,
+                       RunOptions(logs_dir=workdir / "logs", seed=seed, run_name=f"seed{seed}-{query}",
+                                  perception={"text_encoder": lambda: encoder}, **options))
+
+
+@pytest.mark.parametrize("seed, object_difficulty, placement", [
+    (3, MEDIUM, EASY), (10, EASY, MEDIUM), (21, EASY, EASY)])
+def test_the_object_is_brought_back_to_the_start(seed, object_difficulty, placement, workdir, encoder):
+    site = site_for(seed, workdir, encoder, object_difficulty=object_difficulty, placement=placement)
+    start = site.robot.true_body_pose()
+    target = site.world.bodies[site.world.target]
+
+    result = run(site, target.label, workdir, encoder, seed)
+
+    assert result.success, result.summary()
+    assert np.linalg.norm(target.pose[:2, 3] - start[:2, 3]) < 1.5  # ground truth: it is back
+    assert site.robot.holding_body() is None
+    recording = Recording(result.recording)
+    assert recording.column("/tree", "tick") == list(range(result.ticks))  # once per tick
+    assert recording.batches["/world/scan"] and recording.batches["/world/grasps"]
+
+
+def test_a_query_nothing_matches_fails_in_localize_and_lists_candidates(workdir, encoder):
+    site = site_for(21, workdir, encoder, object_difficulty=EASY, placement=EASY)
+
+    result = run(site, "a spaceship", workdir, encoder, 21)
+
+    assert not result.success
+    assert result.failed_leaf == "localize object"
+    assert "spaceship" in result.reason and "mask" in result.reason
+    assert Recording(result.recording).column("/tree", "tick") == list(range(result.ticks))
+
+
+def test_a_corrupt_scan_fails_in_load_scan(workdir, encoder, tmp_path):
+    site = site_for(21, workdir, encoder, object_difficulty=EASY, placement=EASY)
+    broken = tmp_path / "broken"
+    shutil.copytree(site.scan_folder, broken)
+    ply = broken / "scene.ply"
+    ply.write_bytes(ply.read_bytes()[:5000])
+
+    result = run_mission("fetch", "box", site.robot, broken,
+                         RunOptions(logs_dir=tmp_path, perception={"text_encoder": lambda: encoder}))
+
+    assert not result.success and result.failed_leaf == "load scan"
+    assert "scene.ply" in result.reason
+
+
+def test_an_estop_halts_the_mission_and_stops_the_robot(workdir, encoder):
+    site = site_for(21, workdir, encoder, object_difficulty=EASY, placement=EASY)
+    target = site.world.bodies[site.world.target]
+
+    def press_estop(root, tick):
+        if tick == 40:
+            site.robot.trigger_estop()
+
+    result = run(site, target.label, workdir, encoder, 21, on_tick=press_estop)
+
+    assert not result.success and result.failed_leaf == "safety guard"
+    assert "e-stop" in result.reason
+    assert site.robot.state().estopped
+
+
+def test_the_command_line_refuses_an_empty_query(capsys):
+    assert main(["run", "fetch", "  "]) == 2
+    assert "query is empty" in capsys.readouterr().err
+
+
+def test_the_command_line_prints_the_tree(capsys):
+    assert main(["tree", "fetch"]) == 0
+    out = capsys.readouterr().out
+    for leaf in ("safety guard", "localize object", "estimate grasps", "plan body pose", "grasp", "release"):
+        assert leaf in out
