@@ -66,6 +66,7 @@ class FakeRobot:
     state_now: RobotState = field(default_factory=lambda: RobotState(
         time=0.0, body_pose=np.eye(4), hand_pose=np.eye(4), gripper_opening=0.0, holding=False,
         estopped=False, has_lease=True))
+    captures: list = field(default_factory=list)  # what capture_hand returns, in turn
     commands: list[FakeCommand] = field(default_factory=list)
     calls: list[tuple[str, tuple]] = field(default_factory=list)
     stopped: int = 0
@@ -89,7 +90,10 @@ class FakeRobot:
         return command
 
     def move_hand(self, poses, duration=None):
-        return self._command("move_hand", poses)
+        command = self._command("move_hand", poses)
+        if "move_hand" not in self.failures:
+            self.state_now = replace(self.state_now, hand_pose=np.asarray(poses[-1]))
+        return command
 
     def set_gripper(self, opening):
         command = self._command("set_gripper", opening)
@@ -103,10 +107,15 @@ class FakeRobot:
         return self._command("stow_arm")
 
     def impedance(self, command):
-        return self._command("impedance", command)
+        handle = self._command("impedance", command)
+        if "impedance" not in self.failures:
+            self.state_now = replace(self.state_now, hand_pose=np.asarray(command.trajectory[-1]))
+        return handle
 
     def capture_hand(self):
-        raise NotImplementedError("FakeRobot has no camera; give the test a capture")
+        if not self.captures:
+            raise AssertionError("FakeRobot has no capture left; give the test one in captures")
+        return self.captures.pop(0)
 
     def stop(self) -> None:
         self.stopped += 1

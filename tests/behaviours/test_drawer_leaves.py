@@ -1,0 +1,124 @@
+"""Search leaves against a scripted robot: where to stand, pulling a drawer open, closing it,
+looking inside, and what the search reports."""
+
+import numpy as np
+import py_trees
+import pytest
+from py_trees.common import Status
+
+from behaviours import keys
+from behaviours.inspect_drawer import Finding, InspectDrawer, ObjectInThisDrawer, ReportNotFound
+from behaviours.open_drawer import PULL, CloseDrawer, ImpedancePull, PlanDrawerStand
+from perception.body_planning import ObstacleMap
+from perception.drawers import DrawerEstimate
+from perception.geometry import HAND_TO_OPTICAL, look_at_pose, yaw_of
+from perception.zero_shot import ZeroShotDetection
+from robot.interface import CameraIntrinsics, RgbdCapture
+from tests.fakes import FakeRobot, resources_for, tick_until_done
+
+board = py_trees.blackboard.Blackboard
+
+
+@pytest.fixture
+def drawer():
+    estimate = DrawerEstimate(handle_position=np.array([2.0, 1.0, 0.6]), axis=np.array([-1.0, 0.0, 0.0]),
+                              width=0.5, height=0.2, confidence=0.9)
+    board.set(keys.DRAWER, estimate)
+    return estimate
+
+
+def test_the_robot_stands_a_metre_in_front_of_the_drawer_facing_it(drawer):
+    floor = np.array([[0.0, 0.0, 0.0], [4.0, 4.0, 0.0], [0.0, 4.0, 0.0], [4.0, 0.0, 2.0]])
+    board.set(keys.OBSTACLES, ObstacleMap.from_scan(floor, floor_height=0.0))
+    assert tick_until_done(PlanDrawerStand(), resources_for(FakeRobot())) == Status.SUCCESS
+    stand = board.get(keys.DRAWER_STAND)
+    np.testing.assert_allclose(stand[:3, 3], [1.0, 1.0, 0.52])
+    assert yaw_of(stand) == pytest.approx(0.0)  # facing +x, into the cabinet
+
+
+def test_the_pull_grasps_the_handle_and_measures_the_opening(drawer):
+    robot = FakeRobot()
+    assert tick_until_done(ImpedancePull(), resources_for(robot)) == Status.SUCCESS
+    assert board.get(keys.OPENING) == pytest.approx(PULL)
+    pull = next(args[0] for name, args in robot.calls if name == "impedance")
+    assert pull.stiffness[1] == pull.stiffness[2] == 0.0  # compliant across the axis
+    start, end = pull.trajectory
+    np.testing.assert_allclose(end[:3, 3] - start[:3, 3], PULL * drawer.axis)
+    np.testing.assert_allclose(start[:3, 0], -drawer.axis)  # the hand approaches into the cabinet
+
+
+def test_a_missed_handle_fails_the_pull(drawer):
+    leaf = ImpedancePull()
+    assert tick_until_done(leaf, resources_for(FakeRobot(holding_after_close=False))) == Status.FAILURE
+    assert "missed the handle" in leaf.feedback_message
+
+
+def test_a_drawer_that_will_not_open_fails_with_the_reason(drawer):
+    robot = FakeRobot(failures={"impedance": "drawer jammed: pull 9 deg off its axis"})
+    leaf = ImpedancePull()
+    assert tick_until_done(leaf, resources_for(robot)) == Status.FAILURE
+    assert "did not open" in leaf.feedback_message and "jammed" in leaf.feedback_message
+    assert board.get(keys.OPENING) == 0.0
+
+
+def test_closing_pushes_an_open_drawer_and_leaves_a_closed_one(drawer):
+    robot = FakeRobot()
+    board.set(keys.OPENING, 0.0)
+    assert tick_until_done(CloseDrawer(), resources_for(robot)) == Status.SUCCESS
+    assert robot.calls == []
+    board.set(keys.OPENING, 0.25)
+    assert tick_until_done(CloseDrawer(), resources_for(robot)) == Status.SUCCESS
+    push = next(args[0] for name, args in robot.calls if name == "impedance")
+    start, end = push.trajectory
+    assert (end[:3, 3] - start[:3, 3]) @ drawer.axis < -0.25  # towards the cabinet, all the way
+    assert board.get(keys.OPENING) == 0.0
+
+
+class OneBox:
+    """A zero-shot detector that sees the query in a fixed box."""
+
+    def __init__(self, box):
+        self.box = box
+
+    def detect(self, image, queries, *, threshold=None):
+        return [ZeroShotDetection(self.box, 0.8, queries[0])]
+
+
+def capture_looking_down(at):
+    intrinsics = CameraIntrinsics(200.0, 200.0, 80.0, 60.0, 160, 120)
+    camera = look_at_pose(at + np.array([0.0, 0.0, 0.5]), at, up=(1.0, 0.0, 0.0)) @ HAND_TO_OPTICAL
+    return RgbdCapture(np.zeros((120, 160, 3), np.uint8), np.full((120, 160), 0.5, np.float32),
+                       intrinsics, camera, 0.0)
+
+
+def test_inspection_reports_where_the_object_is(drawer):
+    board.set(keys.QUERY, "scissors")
+    board.set(keys.OPENING, 0.3)
+    robot = FakeRobot(captures=[capture_looking_down(np.array([1.9, 1.0, 0.5]))])
+    detector = OneBox((70.0, 50.0, 90.0, 70.0))  # around the image centre
+    assert tick_until_done(InspectDrawer(), resources_for(robot, zero_shot=detector)) == Status.SUCCESS
+    finding = board.get(keys.FINDING)
+    np.testing.assert_allclose(finding.position, [1.9, 1.0, 0.5], atol=0.01)
+    assert tick_until_done(ObjectInThisDrawer(), resources_for(robot)) == Status.SUCCESS
+    assert board.get(keys.FOUND) is finding
+
+
+def test_an_empty_drawer_is_not_the_one(drawer):
+    board.set(keys.FINDING, None)
+    leaf = ObjectInThisDrawer()
+    assert tick_until_done(leaf, resources_for(FakeRobot())) == Status.FAILURE
+    assert not board.exists(keys.FOUND)
+
+
+@pytest.mark.parametrize("drawers, message", [([], "no drawer was detected"), ([1, 2], "none of the 2 drawer")])
+def test_not_found_says_why(drawers, message):
+    board.set(keys.DRAWERS, drawers)
+    board.set(keys.SEARCH_LOG, ["no detectable drawer on this cabinet"])
+    leaf = ReportNotFound()
+    assert tick_until_done(leaf, resources_for(FakeRobot())) == Status.FAILURE
+    assert message in leaf.feedback_message and "cabinet 0: no detectable drawer" in leaf.feedback_message
+
+
+def test_a_finding_describes_itself():
+    finding = Finding("scissors", np.array([2.0, 1.0, 0.6]), np.array([1.9, 1.0, 0.5]), 0.8)
+    assert "'scissors'" in finding.describe() and "(1.90, 1.00, 0.50)" in finding.describe()
