@@ -78,11 +78,27 @@ def _table(trials: list[Trial]) -> tuple[str, dict[str, float]]:
     return "\n".join(lines), rates
 
 
+def print_skill_times(compute: dict[str, list[float]], walls: list[float]) -> dict[str, dict]:
+    """Print (and return) the wall time per perception job, and per trial."""
+    print("\ntime per skill (wall seconds per call, this machine):")
+    skill_times = {job: {"mean": statistics.fmean(v), "max": max(v), "calls": len(v)}
+                   for job, v in sorted(compute.items())}
+    for job, stats in skill_times.items():
+        print(f"  {job:<55} mean {stats['mean']:7.3f}  max {stats['max']:7.3f}  ({stats['calls']} calls)")
+    print(f"\nwall time per trial: mean {statistics.fmean(walls):.1f} s, max {max(walls):.1f} s")
+    return skill_times
+
+
 def run_bench(mission: str, *, trials: int, seed: int, recovery: bool, json_path: Path | None,
               record: bool = False, logs_dir: Path = Path("logs")) -> int:
-    """Run the trials, print the success table and per-skill times, optionally write JSON."""
+    """Run the trials of ``mission``, print its tables and per-skill times, optionally write JSON."""
+    if mission == "search":
+        from missions.bench_search import run_search_bench
+
+        return run_search_bench(trials=trials, seed=seed, recovery=recovery, json_path=json_path,
+                                record=record, logs_dir=logs_dir)
     if mission != "fetch":
-        raise ValueError(f"no benchmark for mission {mission!r} yet")
+        raise ValueError(f"no benchmark for mission {mission!r}")
     if trials <= 0:
         raise ValueError(f"--trials must be positive, got {trials}")
     encoder = MiniLMEncoder()
@@ -104,13 +120,7 @@ def run_bench(mission: str, *, trials: int, seed: int, recovery: bool, json_path
     print(f"\nfetch success {success_rate:.0%} over {len(results)} trials "
           f"(recovery {'on' if recovery else 'off'})\n")
     print(table)
-    print("\ntime per skill (wall seconds per call, this machine):")
-    skill_times = {job: {"mean": statistics.fmean(v), "max": max(v), "calls": len(v)}
-                   for job, v in sorted(compute.items())}
-    for job, stats in skill_times.items():
-        print(f"  {job:<55} mean {stats['mean']:7.3f}  max {stats['max']:7.3f}  ({stats['calls']} calls)")
-    walls = [t.wall_time for t in results]
-    print(f"\nwall time per trial: mean {statistics.fmean(walls):.1f} s, max {max(walls):.1f} s")
+    skill_times = print_skill_times(compute, [t.wall_time for t in results])
     if json_path is not None:
         json_path.write_text(json.dumps({
             "mission": mission, "recovery": recovery, "success_rate": success_rate,

@@ -30,21 +30,26 @@ class ProgressPrinter:
 def _run(args: argparse.Namespace) -> int:
     from missions.simulation import simulated_site
     from perception.text_encoder import MiniLMEncoder
+    from robot.sim.zero_shot import SimulatedZeroShotDetector
 
     if not args.query.strip():
         print("error: the query is empty; say what to fetch, e.g. \"watering can\"", file=sys.stderr)
         return 2
     encoder = MiniLMEncoder()
+    search = args.mission == "search"
     try:
-        site = simulated_site(args.seed, query=args.query, scene=args.scene, text_encoder=encoder)
+        site = simulated_site(args.seed, query=args.query, scene=args.scene, search=search,
+                              text_encoder=encoder)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     print(f"spot-compose: {args.mission} '{args.query}' on the SIMULATED robot "
           f"(seed {args.seed}, scan {site.scan_folder})")
+    perception = {"text_encoder": lambda: encoder}
+    if search:
+        perception["zero_shot"] = lambda: SimulatedZeroShotDetector(site.robot, seed=args.seed)
     options = RunOptions(recovery=not args.no_recovery, logs_dir=args.logs, viewer_url=args.viewer,
-                         seed=args.seed, on_tick=ProgressPrinter(),
-                         perception={"text_encoder": lambda: encoder})
+                         seed=args.seed, on_tick=ProgressPrinter(), perception=perception)
     result = run_mission(args.mission, args.query, site.robot, site.scan_folder, options)
     print()
     print(result.summary())

@@ -12,6 +12,10 @@ from robot.sim.spot import SimSpot
 from robot.sim.world_model import Difficulty, World
 
 
+SEARCH_KINDS = ("scissors", "can", "mug", "book", "box", "bottle")
+"""Objects small enough to hide in a drawer; search trials cycle through them."""
+
+
 @dataclass
 class SimulatedSite:
     """A simulated room, the folder of its pre-scan and the simulated robot standing in it."""
@@ -23,20 +27,26 @@ class SimulatedSite:
 
 def simulated_site(seed: int, *, query: str | None = None, scene: Path | None = None,
                    object_difficulty: Difficulty | None = None,
-                   placement: Difficulty | None = None, scans_dir: Path = Path("logs/scans"),
-                   text_encoder=None, noise: bool = True) -> SimulatedSite:
+                   placement: Difficulty | None = None, search: bool = False,
+                   scans_dir: Path = Path("logs/scans"), text_encoder=None,
+                   noise: bool = True) -> SimulatedSite:
     """A room for ``seed`` holding the kind of object ``query`` names (if the simulator knows it),
-    or the room recorded in the simulator-written scan folder ``scene``."""
+    or the room recorded in the simulator-written scan folder ``scene``. With ``search`` the room
+    has cabinets and the object is hidden in one of their drawers."""
     if scene is not None:
         world = world_from_scan_folder(scene)
         folder = Path(scene)
     else:
         target = kind_for_query(query) if query else None
-        world = generate_room(seed, target_label=target, object_difficulty=object_difficulty,
-                              placement=placement)
+        if search:
+            world = generate_room(seed, search_target=target or SEARCH_KINDS[seed % len(SEARCH_KINDS)])
+        else:
+            world = generate_room(seed, target_label=target, object_difficulty=object_difficulty,
+                                  placement=placement)
         name = "-".join(str(part) for part in (
-            f"seed{seed}", target or "any", object_difficulty and object_difficulty.value,
-            placement and placement.value) if part).replace(" ", "_")
+            "search" if search else "fetch", f"seed{seed}", target or "any",
+            object_difficulty and object_difficulty.value, placement and placement.value) if part
+        ).replace(" ", "_")
         folder = scans_dir / name
         if not _is_complete_scan(folder):
             if text_encoder is None:

@@ -1,0 +1,114 @@
+"""``spot-compose bench search``: seeded simulated search trials, with the accuracy of the drawer
+estimates from the first views (handle position and axis) against the simulator's ground truth."""
+
+from __future__ import annotations
+
+import json
+import statistics
+from collections import defaultdict
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from behaviours import keys
+from missions.bench import print_skill_times
+from missions.runner import RunOptions, run_mission
+from missions.simulation import simulated_site
+from perception.text_encoder import MiniLMEncoder
+from robot.sim.cabinets import drawer_ground_truth
+from robot.sim.zero_shot import SimulatedZeroShotDetector
+
+FOUND_TOLERANCE = 0.2  # metres between the reported and the true object position
+
+
+@dataclass
+class SearchTrial:
+    """One search trial: found or not, and how good the first-view drawer estimates were."""
+
+    seed: int
+    object: str
+    success: bool
+    failed_leaf: str | None
+    reason: str
+    drawers_true: int
+    drawers_found: int
+    handle_errors: list[float]  # metres, each estimated drawer to the nearest true handle
+    axis_errors: list[float]  # degrees
+    robot_time: float
+    wall_time: float
+    failures: list[str]
+
+
+def estimate_errors(estimates, truth) -> tuple[list[float], list[float]]:
+    """Handle position and axis errors of each estimate against the nearest true drawer."""
+    if not truth:
+        return [], []
+    handles = np.array([t[1] for t in truth])
+    axes = np.array([t[2] for t in truth])
+    position_errors, axis_errors = [], []
+    for estimate in estimates:
+        distance = np.linalg.norm(handles - estimate.handle_position, axis=1)
+        nearest = int(np.argmin(distance))
+        cosine = float(np.clip(abs(estimate.axis @ axes[nearest]), -1.0, 1.0))
+        position_errors.append(float(distance[nearest]))
+        axis_errors.append(float(np.degrees(np.arccos(cosine))))
+    return position_errors, axis_errors
+
+
+def run_search_trial(seed: int, recovery: bool, encoder, record: bool, logs_dir: Path) -> tuple[SearchTrial, dict]:
+    site = simulated_site(seed, search=True, text_encoder=encoder)
+    target = site.world.bodies[site.world.target]
+    options = RunOptions(recovery=recovery, record=record, logs_dir=logs_dir, seed=seed,
+                         run_name=f"bench-search-seed{seed}",
+                         perception={"text_encoder": lambda: encoder,
+                                     "zero_shot": lambda: SimulatedZeroShotDetector(site.robot, seed=seed)})
+    result = run_mission("search", target.label, site.robot, site.scan_folder, options)
+    found = result.blackboard.get(keys.FOUND)
+    correct = found is not None and np.linalg.norm(found.position - target.pose[:3, 3]) < FOUND_TOLERANCE
+    truth = drawer_ground_truth(site.world)
+    estimates = result.blackboard.get(keys.DRAWERS) or []
+    handle_errors, axis_errors = estimate_errors(estimates, truth)
+    reason = result.reason if result.success <= bool(correct) else "reported a position away from the object"
+    trial = SearchTrial(seed, target.label, bool(result.success and correct), result.failed_leaf, reason,
+                        len(truth), len(estimates), handle_errors, axis_errors, result.robot_time,
+                        result.wall_time, [f"{f.leaf}: {f.reason}" for f in result.failures])
+    return trial, result.compute_times
+
+
+def run_search_bench(*, trials: int, seed: int, recovery: bool, json_path: Path | None,
+                     record: bool = False, logs_dir: Path = Path("logs")) -> int:
+    """Run the search trials, print success, drawer-estimate accuracy and skill times."""
+    if trials <= 0:
+        raise ValueError(f"--trials must be positive, got {trials}")
+    encoder = MiniLMEncoder()
+    results: list[SearchTrial] = []
+    compute: dict[str, list[float]] = defaultdict(list)
+    for index in range(trials):
+        trial, times = run_search_trial(seed + index, recovery, encoder, record, logs_dir)
+        results.append(trial)
+        for job, values in times.items():
+            compute[job].extend(values)
+        mark = "ok  " if trial.success else "FAIL"
+        why = "" if trial.success else f"  {trial.failed_leaf}: {trial.reason}"
+        print(f"[{mark}] seed {trial.seed:4d} {trial.object:<10} drawers {trial.drawers_found}/"
+              f"{trial.drawers_true} robot {trial.robot_time:6.1f} s wall {trial.wall_time:5.1f} s{why}",
+              flush=True)
+    success_rate = sum(t.success for t in results) / len(results)
+    handle = [e for t in results for e in t.handle_errors]
+    axis = [e for t in results for e in t.axis_errors]
+    print(f"\nsearch success {success_rate:.0%} over {len(results)} trials (recovery {'on' if recovery else 'off'})")
+    if handle:
+        print(f"handle position error (first views): median {100 * statistics.median(handle):.1f} cm "
+              f"over {len(handle)} drawer estimates")
+        print(f"axis error (first views): median {statistics.median(axis):.1f} deg")
+    skill_times = print_skill_times(compute, [t.wall_time for t in results])
+    if json_path is not None:
+        json_path.write_text(json.dumps({
+            "mission": "search", "recovery": recovery, "success_rate": success_rate,
+            "median_handle_error_m": statistics.median(handle) if handle else None,
+            "median_axis_error_deg": statistics.median(axis) if axis else None,
+            "trials": [asdict(t) for t in results], "skill_times": skill_times,
+        }, indent=2))
+        print(f"results written to {json_path}")
+    return 0
