@@ -7,10 +7,11 @@ import numpy as np
 from behaviours import keys
 from behaviours.skill import Skill, SkillFailure
 from perception.geometry import frame_from_x_axis, make_pose, transform_points
+from perception.grasps import APPROACH_DISTANCE
 from robot.interface import GRIPPER_MAX_OPENING, SPOT
 
 PREGRASP_BACKOFF = 0.12  # metres behind the grasp along its approach direction
-APPROACH_START = 0.3  # where the straight-in approach starts, and where a failed grasp backs off to
+APPROACH_START = APPROACH_DISTANCE  # where the straight-in approach starts, and where a failed grasp backs off to
 LIFT_HEIGHT = 0.15
 
 
@@ -34,7 +35,7 @@ class GraspObject(Skill):
         choice = self.require("choice")
         grasp = choice.grasp_pose
         retreat = offset_along_approach(grasp, -APPROACH_START)
-        yield self.robot.set_gripper(min(GRIPPER_MAX_OPENING, choice.grasp_width + 0.04))
+        yield self.robot.set_gripper(min(GRIPPER_MAX_OPENING, choice.grasp_width))
         try:
             yield self.robot.move_hand([retreat, offset_along_approach(grasp, -PREGRASP_BACKOFF), grasp])
             yield self.robot.set_gripper(0.0)

@@ -7,15 +7,20 @@ import numpy as np
 from behaviours import keys
 from behaviours.fetch_plan import FetchPlan
 from behaviours.skill import Compute, Skill
-from perception.body_planning import ObstacleMap, plan_body_poses
+from perception.body_planning import GRASP_PER_RING, GRASP_RADII, ObstacleMap, plan_body_poses
 from perception.joint_optimisation import JointWeights, joint_scores
+from perception.path_planning import OccupancyGrid, stances_reachable
 
 
 def _plan(target, grasps, scan, weights: JointWeights, radii, per_ring):
-    """Body candidates (obstacles = the scan without the object) and the joint-score plan."""
+    """Body candidates (obstacles = the scan without the object) the body can walk into, unless it
+    can walk into none of them, and the joint-score plan."""
     obstacles = ObstacleMap.from_scan(scan.points, exclude=target.point_indices)
     candidates = plan_body_poses(target.points, obstacles, radii=radii, per_ring=per_ring,
                                  weights=weights)
+    reachable = stances_reachable(OccupancyGrid.from_obstacles(obstacles), np.stack([c.pose for c in candidates]))
+    if reachable.any():
+        candidates = [c for c, ok in zip(candidates, reachable) if ok]
     body_poses = np.stack([c.pose for c in candidates])
     scores = joint_scores(grasps.scores, grasps.approaches, grasps.translations, body_poses,
                           np.array([c.score for c in candidates]), target.centroid, weights)
@@ -27,7 +32,7 @@ class PlanBodyPose(Skill):
     scored by obstacle and target distance, then ranked jointly with the grasps (paper eq. 1)."""
 
     def __init__(self, name: str = "plan body pose", *, weights: JointWeights = JointWeights(),
-                 radii: tuple[float, ...] = (0.7, 0.85, 1.0, 1.15), per_ring: int = 16,
+                 radii: tuple[float, ...] = GRASP_RADII, per_ring: int = GRASP_PER_RING,
                  target_key: str = keys.TARGET, grasps_key: str = keys.GRASPS,
                  scan_key: str = keys.SCAN, candidates_key: str = keys.BODY_CANDIDATES,
                  plan_key: str = keys.PLAN):

@@ -57,7 +57,7 @@ def score(found, truth, threshold: float) -> tuple[int, int, int]:
 def bench_geometric(views: int, seed: int, noise: float) -> None:
     rng = np.random.default_rng(seed)
     detector = GeometricDrawerDetector()
-    times, axis_times, match_times, axis_errors, position_errors = [], [], [], [], []
+    times, cpu_times, axis_times, match_times, axis_errors, position_errors = [], [], [], [], [], []
     counts = {"drawer": np.zeros(3, int), "handle": np.zeros(3, int)}
     pairs_right = pairs_total = 0
     estimates = []
@@ -65,9 +65,10 @@ def bench_geometric(views: int, seed: int, noise: float) -> None:
         scene, pose = random_view(rng)
         noisy = view % 2 == 1
         capture = render(scene, pose, noise=noise if noisy else 0.0, dropout=0.02 if noisy else 0.0, seed=view)
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         found = detector.detect(capture)
         times.append(time.perf_counter() - start)
+        cpu_times.append(time.process_time() - cpu_start)
         drawers = [d for d in found if d.name == "drawer"]
         handles = [d for d in found if d.name == "handle"]
         true_fronts = [image_box(f, pose) for f in scene.fronts]
@@ -94,10 +95,12 @@ def bench_geometric(views: int, seed: int, noise: float) -> None:
     fused = fuse_detections(estimates)
     fuse_time = time.perf_counter() - start
 
-    times_ms = 1000 * np.array(times)
-    print(f"geometric detector, {views} views of 640x480 (half with {1000 * noise:.0f} mm depth noise and 2 % dropouts):")
-    print(f"  time per image: median {np.median(times_ms):.1f} ms, p95 {np.percentile(times_ms, 95):.1f} ms, "
-          f"max {times_ms.max():.1f} ms (target <= 300 ms)")
+    times_ms, cpu_ms = 1000 * np.array(times), 1000 * np.array(cpu_times)
+    print(f"geometric detector, {views} views of 640x480 "
+          f"(half with {1000 * noise:.0f} mm depth noise and 2 % dropouts):")
+    print(f"  wall time per image: median {np.median(times_ms):.1f} ms, p95 {np.percentile(times_ms, 95):.1f} ms, "
+          f"max {times_ms.max():.1f} ms (target <= 300 ms on 2 cores)")
+    print(f"  CPU time per image (all threads): median {np.median(cpu_ms):.1f} ms, max {cpu_ms.max():.1f} ms")
     for name, (hits, found_count, truth_count) in counts.items():
         print(f"  {name}s: recall {hits / truth_count:.3f}, precision {hits / max(found_count, 1):.3f} "
               f"({hits} of {truth_count} true, {found_count} found)")

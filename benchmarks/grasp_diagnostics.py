@@ -7,7 +7,7 @@ their simulated pre-scans (mask features from a cheap hashing encoder: no query 
 the target's scan points from the scan's ground truth (a diagnostic may; the mission may not),
 runs the :class:`AntipodalSampler` on them with the whole scan as the scene, and executes each
 grasp in the simulator's physics at the true object, the way ``GraspObject`` does: open to the
-grasp width + 4 cm, move straight in from 0.3 m back along the approach (gripper collision-checked
+grasp's width, move straight in from 0.3 m back along the approach (gripper collision-checked
 every 5 mm), close (antipodal contacts inside the friction cone), lift 0.15 m. It prints, per kind
 and placement: grasps returned, how many the planner may use (approach at most 0.3 up), how many
 the simulator accepts, how many still hold with the hand shifted by ``--offset`` in the four
@@ -45,7 +45,6 @@ from robot.sim.world_model import Difficulty  # noqa: E402
 
 SCANS = Path("logs/scans/grasp-diagnostics")
 MAX_UPWARD = 0.3  # the joint optimisation drops grasps approaching more steeply upwards
-OPENING_MARGIN = 0.04  # GraspObject opens this much wider than the grasp's width
 
 
 class HashEncoder:
@@ -74,12 +73,11 @@ class SimulatedGrasp:
 
     def run(self, grasp: np.ndarray, width: float) -> tuple[str, float]:
         """('held', slip chance) or (why it failed, 0)."""
-        opening = min(GRIPPER_MAX_OPENING, width + OPENING_MARGIN)
+        opening = min(GRIPPER_MAX_OPENING, width)
         start = grasp @ make_pose(translation=(-APPROACH_START, 0.0, 0.0))
-        for pose in [start, *sweep(start, grasp, HAND_STEP, HAND_ANGLE_STEP)]:
-            hit = self.collider.first_penetrated(GRIPPER.boxes(pose, opening))
-            if hit is not None:
-                return f"approach hits {self._kind(hit)}", 0.0
+        hit = self._first_hit([start, *sweep(start, grasp, HAND_STEP, HAND_ANGLE_STEP)], opening)
+        if hit is not None:
+            return f"approach hits {self._kind(hit)}", 0.0
         outcome = close_gripper(self.world, self.raycaster, grasp, opening, 0.0)
         if outcome.body != self.world.target:
             reason = outcome.reason.replace(self.world.target, "target")
@@ -88,12 +86,25 @@ class SimulatedGrasp:
             return f"close: {reason[:70]}", 0.0
         lift = grasp.copy()
         lift[2, 3] += LIFT_HEIGHT
-        for pose in sweep(grasp, lift, HAND_STEP, HAND_ANGLE_STEP):
-            hit = self.collider.first_penetrated(GRIPPER.boxes(pose, outcome.opening), (self.world.target,))
-            if hit is not None:
-                return f"lift hits {self._kind(hit)}", 0.0
+        hit = self._first_hit(sweep(grasp, lift, HAND_STEP, HAND_ANGLE_STEP), outcome.opening, self.world.target)
+        if hit is not None:
+            return f"lift hits {self._kind(hit)}", 0.0
         plus, minus = outcome.contacts
         return "held", slip_probability(self.world, self.meshes, self.world.target, plus.point, minus.point)
+
+    def _first_hit(self, poses, opening: float, skip: str | None = None) -> str | None:
+        """The first body the gripper penetrates along ``poses``; bodies whose bounds miss the
+        whole path are not tested (the simulator's own test, only faster)."""
+        boxes = [GRIPPER.boxes(pose, opening) for pose in poses]
+        corners = np.concatenate([box.corners() for step in boxes for box in step])
+        low, high = corners.min(axis=0), corners.max(axis=0)
+        near = [name for name in self.world.bodies if name != skip
+                and np.all(self.meshes.placed(name).bounds[0] <= high) and np.all(self.meshes.placed(name).bounds[1] >= low)]
+        for step in boxes:
+            for name in near:
+                if self.collider.penetrates(step, name):
+                    return name
+        return None
 
     def _kind(self, name: str) -> str:
         if name == self.world.target:

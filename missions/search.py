@@ -78,10 +78,11 @@ def build_search_tree(config: SearchConfig = SearchConfig()) -> py_trees.behavio
         CloseDrawer(),
         ObjectInThisDrawer(),
     ])
+    searched = Failure("next drawer")
+    searched.bookkeeping = True  # not a failure of the mission: the loop goes on
     drawer = Selector("search drawer", memory=True, children=[
         open_and_look,
-        Sequence("tidy up", memory=True, children=[
-            CloseDrawer("close drawer again"), Failure("drawer searched without the object")]),
+        Sequence("tidy up", memory=True, children=[CloseDrawer("close drawer again"), searched]),
     ])
     mission = Sequence("search mission", memory=True, children=[
         RememberStart(),

@@ -4,6 +4,13 @@ checked against a box model of Spot's gripper for collisions with the scene and 
 It stands in for AnyGrasp where no GPU server runs. Like the paper's use of AnyGrasp it looks at
 the object from several rotations (viewpoints on a sphere), keeps the best grasps of each view and
 filters the union with the reference filters (:func:`perception.grasps.filter_grasps`).
+
+Contact pairs come two ways: antipodal points of the object's surface, found along unoriented
+normals (so a bowl's rim is pinched between its inner and outer wall), and top-down pairs on the
+object's outline seen from above with the fingertips just above its support (flat and thin objects:
+a book, scissors). The surface the object rests on is found in the scene and checked as a plane,
+so its scanner noise does not block the room just above it. The gripper is checked along the whole
+straight approach (:data:`perception.grasps.APPROACH_DISTANCE`) at the opening it approaches with.
 """
 
 from __future__ import annotations
@@ -14,6 +21,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from perception.grasps import (
+    APPROACH_DISTANCE,
     Grasps,
     check_colors,
     check_points,
@@ -31,6 +39,18 @@ SCORE_WEIGHTS = {"antipodality": 0.4, "centrality": 0.2, "support": 0.25, "width
 
 _MIN_VIEW_ANGLE_SINE = 0.5
 """A view proposes a grasp only if its direction is at least 30 degrees off the closing axis."""
+_SUPPORT_WINDOW = (0.03, 0.02)
+"""The support is looked for this far below and above the object's lowest points (m)."""
+_SUPPORT_PEAK = 0.25
+"""The support is the highest level holding at least this fraction of the densest level's points
+(not, say, the underside of the table top, which may show more points)."""
+_SUPPORT_MIN_POINTS = 20
+_FOOTPRINT_NEIGHBOURS = 20
+"""Neighbours (in the floor plane) that tell an outline point from an inner one, and its normal."""
+_OUTLINE_SHIFT = 0.3
+"""An outline point's neighbours' mean lies at least this fraction of their radius inwards of it."""
+_OUTLINE_END = 1.0
+"""Percentile of the points across the fingers' slab taken as its ends (not the strays beyond)."""
 
 
 @dataclass(frozen=True)
@@ -51,8 +71,9 @@ class GripperModel:
     palm_width: float = 0.2  # along y
     palm_height: float = 0.07  # along z
     tip_overhang: float = 0.01  # fingertips ahead of the tool centre point
-    approach_distance: float = 0.05  # the last stretch of the way in, swept by the hand
-    clearance: float = 0.01  # opening beyond each contact before the fingers close
+    approach_distance: float = APPROACH_DISTANCE  # the straight way in, swept by the hand
+    clearance: float = 0.02  # opening beyond each contact before the fingers close
+    tip_clearance: float = 0.004  # fingertips stay this far above the surface the object rests on
 
     def __post_init__(self) -> None:
         for item in fields(self):
@@ -71,8 +92,8 @@ class GripperModel:
 
     def box_table(self) -> tuple[np.ndarray, np.ndarray]:
         """The boxes at depth 0 as (constant, factor), each (4, 2, 3): corner = constant +
-        factor * half the opening. Order: left finger (+y), right finger, palm (both swept back
-        by the approach distance), and the closing region between the fingers."""
+        factor * half the opening. Order: left finger (+y), right finger, palm (all three swept
+        back by the approach distance), and the closing region between the fingers."""
         base = -self.finger_depth
         sweep = base - self.approach_distance
         t, h = self.finger_thickness, self.finger_width / 2.0
@@ -105,13 +126,73 @@ class GripperModel:
 
 
 @dataclass(frozen=True)
+class SupportPlane:
+    """The horizontal surface under the object as the scan shows it: its ``height`` (m) and the
+    ``band`` either side of it that its noisy points fill."""
+
+    height: float
+    band: float
+
+
+def find_support(object_points: np.ndarray, obstacles: np.ndarray, noise: float = 0.0) -> SupportPlane | None:
+    """The horizontal surface the object rests on, from scene points under and around its footprint
+    just below its lowest points; None when no such surface shows in the scene.
+
+    A horizontal surface piles its points up at one height: the support is the highest such level
+    there (see :data:`_SUPPORT_PEAK`), refined by the mean of the points within the band: four times
+    their spread, at least 4 mm.
+    """
+    object_points = check_points("object_points", object_points, min_count=1)
+    obstacles = check_points("obstacles", obstacles)
+    lowest = float(np.percentile(object_points[:, 2], 1.0))
+    below, above = _SUPPORT_WINDOW
+    low = object_points[:, :2].min(axis=0) - below
+    high = object_points[:, :2].max(axis=0) + below
+    near = obstacles[
+        np.all((obstacles[:, :2] >= low) & (obstacles[:, :2] <= high), axis=1)
+        & (obstacles[:, 2] >= lowest - below)
+        & (obstacles[:, 2] <= lowest + above)
+    ]
+    if len(near) < _SUPPORT_MIN_POINTS:
+        return None
+    bins = np.arange(lowest - below, lowest + above + 0.002, 0.002)
+    counts, edges = np.histogram(near[:, 2], bins=bins)
+    counts = np.convolve(counts, np.ones(3), mode="same")
+    level = np.flatnonzero(counts >= max(_SUPPORT_PEAK * counts.max(), _SUPPORT_MIN_POINTS))
+    if len(level) == 0:
+        return None
+    height = float(edges[level[-1]] + 0.001)
+    band = max(4.0 * noise, 0.004)
+    for _ in range(3):
+        level = near[np.abs(near[:, 2] - height) <= band, 2]
+        if len(level) < _SUPPORT_MIN_POINTS:
+            return None
+        height = float(level.mean())
+        band = max(4.0 * float(level.std()), 4.0 * noise, 0.004)
+    return SupportPlane(height, band)
+
+
+@dataclass(frozen=True)
 class _Pairs:
-    """Antipodal contact pairs: centres, closing axes, contact distances, antipodal quality."""
+    """Contact pairs: centres, closing axes, contact distances, antipodal quality, and whether the
+    pair is a top-down one on the outline (approached from straight above only)."""
 
     centres: np.ndarray
     axes: np.ndarray
     distances: np.ndarray
     quality: np.ndarray
+    top_down: np.ndarray
+
+    @staticmethod
+    def concatenate(parts: list[_Pairs]) -> _Pairs:
+        return _Pairs(*(np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(_Pairs)))
+
+    def __len__(self) -> int:
+        return len(self.distances)
+
+
+def _no_pairs() -> _Pairs:
+    return _Pairs(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool))
 
 
 @dataclass(frozen=True)
@@ -128,19 +209,23 @@ class AntipodalSampler:
     """Antipodal grasp sampling with collision checks (a :class:`GraspEstimator`).
 
     Its grasps' poses are hand poses at the tool centre point (their depth is the gripper's tip
-    overhang). Deterministic: every call draws from a fresh generator seeded with ``seed``.
+    overhang) and their widths the openings to approach with. Deterministic: every call draws
+    from a fresh generator seeded with ``seed``.
     """
 
     gripper: GripperModel = field(default_factory=GripperModel)
     friction: float = 0.5  # friction coefficient: cone half-angle atan(friction)
-    num_views: int = 10
+    num_views: int = 14
     num_samples: int = 400  # contact seeds drawn on the object
+    outline_samples: int = 160  # outline seeds for top-down pairs
     grasps_per_view: int = 16
     top_n: int = 32
     depths: tuple[float, ...] = (0.01, 0.025, 0.04, 0.055)  # fingertips beyond the contacts: the deepest free one wins
     normal_neighbours: int = 16
     contact_tolerance: float = 0.004  # object points this close to a finger's contact plane are contacts
+    noise_tolerance: float = 3.0  # ... or this many times the scan's noise, when that is more
     approach_jitter: float = np.radians(10.0)
+    max_upward: float = 0.3  # approaches climbing more steeply (the arm reaching up from below) are not tried
     batch_per_view: int = 32
     patience: int = 2  # a view gives up after this many batches in a row without a grasp
     seed: int = 0
@@ -151,10 +236,14 @@ class AntipodalSampler:
         for name in ("num_views", "num_samples", "grasps_per_view", "top_n", "batch_per_view", "patience"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: expected at least 1, got {getattr(self, name)}")
+        if self.outline_samples < 0:
+            raise ValueError(f"outline_samples: expected a count >= 0, got {self.outline_samples}")
         if self.normal_neighbours < 3:
             raise ValueError(f"normal_neighbours: expected at least 3, got {self.normal_neighbours}")
         if not self.depths or not all(0 <= d <= self.gripper.finger_depth for d in self.depths):
             raise ValueError(f"depths: expected values in [0, {self.gripper.finger_depth}], got {self.depths}")
+        if not -1.0 <= self.max_upward <= 1.0:
+            raise ValueError(f"max_upward: expected a sine in [-1, 1], got {self.max_upward}")
         object.__setattr__(self, "depths", tuple(sorted(self.depths)))
 
     def estimate(
@@ -171,15 +260,24 @@ class AntipodalSampler:
             check_colors(object_colors, len(points))
         rng = np.random.default_rng(self.seed)
         tree = cKDTree(points)
-        normals, density = _normals(points, tree, self.normal_neighbours)
-        pairs = self._contact_pairs(points, tree, normals, density, rng)
-        if len(pairs.distances) == 0:
-            return Grasps.empty()
+        normals, density, noise = _normals(points, tree, self.normal_neighbours)
+        tolerance = max(self.contact_tolerance, self.noise_tolerance * noise)
         obstacles = scene_around_object(scene, points, margin=self.gripper.extent(self.depths))
-        checker = _CollisionChecker(self, points, obstacles, density)
+        support = find_support(points, obstacles, noise)
+        if support is not None:  # the support is checked as a plane, not as its noisy points
+            obstacles = obstacles[np.abs(obstacles[:, 2] - support.height) > support.band]
+        pairs = [self._contact_pairs(points, tree, normals, density, tolerance, rng)]
+        if support is not None and self.outline_samples:
+            pairs.append(self._outline_pairs(points, support, tolerance, rng))
+        pairs = _Pairs.concatenate(pairs)
+        if len(pairs) == 0:
+            return Grasps.empty()
+        checker = _CollisionChecker(self, points, obstacles, density, tolerance, support)
         centroid = points.mean(axis=0)
         spread = float(np.sqrt(np.mean(np.sum((points - centroid) ** 2, axis=1))))
         candidates = self._candidates(pairs, rng)
+        if len(candidates.pair) == 0:
+            return Grasps.empty()
         score = _Score(self.gripper.max_width, centroid, spread)
         prior = score(pairs.quality, pairs.centres, 1.0, pairs.distances)[candidates.pair]
         # the object reaching further behind the contacts than the fingers are long usually means
@@ -187,7 +285,7 @@ class AntipodalSampler:
         behind = _extent_behind(points, pairs.centres[candidates.pair], candidates.rotations[:, :, 0])
         reachable = behind <= self.gripper.finger_depth - self.depths[0]
         ordered = []
-        for view in range(self.num_views):
+        for view in range(self.num_views + 1):
             in_view = np.flatnonzero(candidates.view == view)
             ordered.append(in_view[np.lexsort((-prior[in_view], ~reachable[in_view]))])
         grasps = self._evaluate_views(ordered, candidates, pairs, checker, score)
@@ -199,45 +297,116 @@ class AntipodalSampler:
         )
 
     def _contact_pairs(
-        self, points: np.ndarray, tree: cKDTree, normals: np.ndarray, density: float, rng: np.random.Generator
+        self,
+        points: np.ndarray,
+        tree: cKDTree,
+        normals: np.ndarray,
+        density: float,
+        tolerance: float,
+        rng: np.random.Generator,
     ) -> _Pairs:
-        """Antipodal pairs: from seeds p, march into the object along -n(p) to the first point q
-        whose normal leaves the object along the ray, within the gripper's opening."""
+        """Antipodal pairs: from seeds p, march along both directions of the normal n(p) to the first
+        point q whose normal lies along the ray, within the gripper's opening.
+
+        Normals are taken unoriented, so the inside of a hollow (a bowl's inner wall) pairs with the
+        outside; a pair across a gap instead of through material puts a finger into the object,
+        which the collision check refuses."""
         cos_cone = 1.0 / np.sqrt(1.0 + self.friction**2)
         seeds = rng.choice(len(points), size=min(self.num_samples, len(points)), replace=False)
         radius = float(np.clip(1.5 / np.sqrt(density), 0.002, 0.01))
-        min_distance = 2.0 * self.contact_tolerance
-        max_distance = self.gripper.max_width - 2.0 * self.contact_tolerance
+        min_distance = 2.0 * tolerance
+        max_distance = self.gripper.max_width - 2.0 * tolerance
         steps = np.arange(min_distance, max_distance + radius, radius)
-        start, ray = points[seeds], -normals[seeds]
+        start = np.concatenate([points[seeds], points[seeds]])
+        ray = np.concatenate([-normals[seeds], normals[seeds]])
+        seeds = np.concatenate([seeds, seeds])
         probes = start[:, None, :] + steps[None, :, None] * ray[:, None, :]
         gap, hit = tree.query(probes.reshape(-1, 3), distance_upper_bound=radius)
         found = np.isfinite(gap).reshape(len(seeds), len(steps))
         hit = np.where(found, hit.reshape(found.shape), 0)
         along = np.einsum("msi,mi->ms", points[hit] - start[:, None, :], ray)
-        leaving = np.einsum("msi,mi->ms", normals[hit], ray) >= cos_cone
-        ok = found & leaving & (along >= min_distance) & (along <= max_distance)
+        aligned = np.abs(np.einsum("msi,mi->ms", normals[hit], ray)) >= cos_cone
+        ok = found & aligned & (along >= min_distance) & (along <= max_distance)
         has = ok.any(axis=1)
         first = np.argmax(ok, axis=1)[has]
         p_index, q_index = seeds[has], hit[has, first]
         p, q = points[p_index], points[q_index]
         line = q - p
         line /= np.linalg.norm(line, axis=1, keepdims=True)
-        cosines = np.minimum(
-            -np.einsum("ki,ki->k", normals[p_index], line), np.einsum("ki,ki->k", normals[q_index], line)
-        )
-        quality = (cosines - cos_cone) / (1.0 - cos_cone)
-        axes = normals[q_index] - normals[p_index]
-        axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+        along_p = np.einsum("ki,ki->k", normals[p_index], line)
+        along_q = np.einsum("ki,ki->k", normals[q_index], line)
+        quality = (np.minimum(np.abs(along_p), np.abs(along_q)) - cos_cone) / (1.0 - cos_cone)
+        # both normals turned to point from p to q: their mean is the closing axis
+        axes = normals[p_index] * np.sign(along_p)[:, None] + normals[q_index] * np.sign(along_q)[:, None]
+        axes /= np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-12)
         distances = np.einsum("ki,ki->k", q - p, axes)
         keep = (quality > 0) & (distances <= max_distance)
-        return _Pairs((p + q)[keep] / 2.0, axes[keep], distances[keep], quality[keep])
+        return _Pairs((p + q)[keep] / 2.0, axes[keep], distances[keep], quality[keep], np.zeros(keep.sum(), bool))
+
+    def _outline_pairs(
+        self, points: np.ndarray, support: SupportPlane, tolerance: float, rng: np.random.Generator
+    ) -> _Pairs:
+        """Top-down pairs: antipodal points of the object's outline seen from above (its points up to
+        a finger's length over the fingertips, which stay just above the support), closing
+        horizontally across the whole width the fingers would meet."""
+        tip = support.height + self.gripper.tip_clearance
+        low = points[points[:, 2] <= tip + self.gripper.finger_depth]
+        if len(low) <= _FOOTPRINT_NEIGHBOURS:
+            return _no_pairs()
+        flat = low[:, :2]
+        distance, index = cKDTree(flat).query(flat, k=_FOOTPRINT_NEIGHBOURS + 1)
+        shift = flat - flat[index[:, 1:]].mean(axis=1)
+        length = np.linalg.norm(shift, axis=1)
+        outline = np.flatnonzero(length > _OUTLINE_SHIFT * np.maximum(distance[:, -1], 1e-9))
+        if len(outline) < 2:
+            return _no_pairs()
+        normals = shift[outline] / length[outline, None]
+        seeds = rng.choice(len(outline), size=min(self.outline_samples, len(outline)), replace=False)
+        cos_cone = 1.0 / np.sqrt(1.0 + self.friction**2)
+        min_distance = 2.0 * tolerance
+        max_distance = self.gripper.max_width - 2.0 * tolerance
+        line = flat[outline][None, :, :] - flat[outline[seeds]][:, None, :]  # (S, O, 2) from p to q
+        span = np.linalg.norm(line, axis=2)
+        line = line / np.maximum(span, 1e-12)[:, :, None]
+        cos_p = -np.einsum("si,soi->so", normals[seeds], line)
+        cos_q = np.einsum("oi,soi->so", normals, line)
+        # single points stray by the noise: the slab's robust ends decide the width below
+        fits = (span >= min_distance) & (span <= max_distance + 2.0 * tolerance)
+        quality = np.where(fits, np.minimum(cos_p, cos_q), -1.0)
+        best = np.argmax(quality, axis=1)
+        quality = (quality[np.arange(len(seeds)), best] - cos_cone) / (1.0 - cos_cone)
+        keep = quality > 0
+        p, q, quality = flat[outline[seeds[keep]]], flat[outline[best[keep]]], quality[keep]
+        axes = normals[best[keep]] - normals[seeds[keep]]
+        axes /= np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-12)
+        # the fingers meet the whole width of the slab they sweep, not just the two seed points
+        middle = (p + q) / 2.0
+        across = np.column_stack([-axes[:, 1], axes[:, 0]])
+        offset = flat[None, :, :] - middle[:, None, :]
+        in_slab = np.abs(np.einsum("kni,ki->kn", offset, across)) <= self.gripper.finger_width / 2.0
+        along = np.where(in_slab, np.einsum("kni,ki->kn", offset, axes), np.nan)
+        # the slab's ends, robust to the scanner's stray points
+        near_end, far_end = np.nanpercentile(along, [_OUTLINE_END, 100.0 - _OUTLINE_END], axis=1)
+        seeded = np.einsum("ki,ki->k", q - p, axes)
+        # the pair's contacts must be the slab's ends (else something wider lies between the fingers)
+        agree = (far_end - near_end) <= seeded + 2.0 * tolerance
+        widths = far_end - near_end
+        centre = middle + ((near_end + far_end) / 2.0)[:, None] * axes
+        keep = agree & (widths <= max_distance)
+        height = np.full((keep.sum(), 1), tip + self.depths[0])  # at the shallowest depth the tips reach ``tip``
+        axes3 = np.column_stack([axes[keep], np.zeros(keep.sum())])
+        return _Pairs(
+            np.column_stack([centre[keep], height]), axes3, widths[keep], quality[keep], np.ones(keep.sum(), bool)
+        )
 
     def _candidates(self, pairs: _Pairs, rng: np.random.Generator) -> _Candidates:
-        """Grasp frames for every pair and view: approach = the view direction made
-        perpendicular to the closing axis, turned by a small random angle about it."""
+        """Grasp frames for every pair and view: approach = the view direction made perpendicular
+        to the closing axis, turned by a small random angle about it; top-down pairs are approached
+        from straight above only (their own view, the last). Approaches climbing more steeply than
+        ``max_upward`` are left out."""
         views = sphere_rotations(self.num_views)[:, 2, :]
-        axes = pairs.axes
+        surface = np.flatnonzero(~pairs.top_down)
+        axes = pairs.axes[surface]
         approach = views[None, :, :] - np.einsum("vi,ki->kv", views, axes)[:, :, None] * axes[:, None, :]
         length = np.linalg.norm(approach, axis=2)
         pair_index, view_index = np.nonzero(length >= _MIN_VIEW_ANGLE_SINE)
@@ -245,8 +414,14 @@ class AntipodalSampler:
         y = axes[pair_index]
         angle = rng.uniform(-self.approach_jitter, self.approach_jitter, size=len(x))
         x = np.cos(angle)[:, None] * x + np.sin(angle)[:, None] * np.cross(y, x)
-        rotations = np.stack([x, y, np.cross(x, y)], axis=2)
-        return _Candidates(pair_index, rotations, view_index)
+        top = np.flatnonzero(pairs.top_down)
+        x = np.concatenate([x, np.tile([0.0, 0.0, -1.0], (len(top), 1))])
+        y = np.concatenate([y, pairs.axes[top]])
+        pair_index = np.concatenate([surface[pair_index], top])
+        view_index = np.concatenate([view_index, np.full(len(top), self.num_views)])
+        keep = x[:, 2] <= self.max_upward
+        rotations = np.stack([x, y, np.cross(x, y)], axis=2)[keep]
+        return _Candidates(pair_index[keep], rotations, view_index[keep])
 
     def _evaluate_views(
         self,
@@ -329,17 +504,27 @@ class _Check:
 
 
 class _CollisionChecker:
-    """Tests gripper boxes at candidate poses against the object's and the obstacles' points
-    (kept relative to the object's centroid, so the float32 maths stays precise anywhere in the map)."""
+    """Tests gripper boxes at candidate poses against the object's and the obstacles' points and
+    against the support plane (points kept relative to the object's centroid, so the float32
+    maths stays precise anywhere in the map)."""
 
-    def __init__(self, sampler: AntipodalSampler, points: np.ndarray, obstacles: np.ndarray, density: float) -> None:
+    def __init__(
+        self,
+        sampler: AntipodalSampler,
+        points: np.ndarray,
+        obstacles: np.ndarray,
+        density: float,
+        tolerance: float,
+        support: SupportPlane | None,
+    ) -> None:
         self.gripper = sampler.gripper
         self.table = sampler.gripper.box_table()
         self.depths = np.asarray(sampler.depths)
-        self.tolerance = sampler.contact_tolerance
+        self.tolerance = tolerance
         self.origin = points.mean(axis=0)
         self.points = points - self.origin
         self.obstacles = obstacles - self.origin
+        self.floor = None if support is None else support.height + self.gripper.tip_clearance - self.origin[2]
         self.expected_contacts = density * self.gripper.finger_depth * self.gripper.finger_width
 
     def check(self, centres: np.ndarray, rotations: np.ndarray, distances: np.ndarray) -> _Check:
@@ -362,6 +547,8 @@ class _CollisionChecker:
         left = _count(owner, contact & (local[:, 1] > 0), count)
         right = _count(owner, contact & (local[:, 1] < 0), count)
         free = (_count(owner, blocked, count) == 0) & (left > 0) & (right > 0)
+        if self.floor is not None:
+            free &= self._above_floor(boxes, centres, rotations)
 
         maybe = np.flatnonzero(free.any(axis=1))
         if len(self.obstacles) and len(maybe):
@@ -373,6 +560,18 @@ class _CollisionChecker:
         deepest = len(self.depths) - 1 - np.argmax(free[:, ::-1], axis=1)
         support = np.minimum(left, right)[np.arange(count), deepest] / self.expected_contacts
         return _Check(valid, self.depths[deepest], np.minimum(support, 1.0))
+
+    def _above_floor(self, boxes: np.ndarray, centres: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+        """(B, D): whether the fingers and palm (swept along the approach) stay above the support
+        plane at each depth: the lowest corner of each box, from the box's extent along the map's z."""
+        up = rotations[:, 2, :]  # each grasp axis's map z component
+        solid = boxes[:, :CLOSING]  # (B, 3, 2, 3): fingers and palm
+        out = np.empty((len(centres), len(self.depths)), dtype=bool)
+        for index, depth in enumerate(self.depths):
+            shifted = solid + np.array([depth, 0.0, 0.0])
+            lowest = np.minimum(shifted[:, :, 0] * up[:, None, :], shifted[:, :, 1] * up[:, None, :]).sum(axis=2)
+            out[:, index] = (centres[:, 2, None] + lowest).min(axis=1) >= self.floor
+        return out
 
 
 def _local(points, centres, rotations, low, high, budget: int = 4_000_000):
@@ -432,15 +631,17 @@ def _extent_behind(points: np.ndarray, centres: np.ndarray, approaches: np.ndarr
     return out
 
 
-def _normals(points: np.ndarray, tree: cKDTree, neighbours: int) -> tuple[np.ndarray, float]:
-    """Unit normals by PCA over each point's neighbours, turned away from the centroid, and the
-    surface density (points per square metre) from the median neighbourhood radius."""
+def _normals(points: np.ndarray, tree: cKDTree, neighbours: int) -> tuple[np.ndarray, float, float]:
+    """Unit normals by PCA over each point's neighbours, turned away from the centroid; the surface
+    density (points per square metre) from the median neighbourhood radius; and the scan's noise
+    (m), the median spread of the neighbourhoods along their normals."""
     distance, index = tree.query(points, k=neighbours)
     patches = points[index]
     centred = patches - patches.mean(axis=1, keepdims=True)
-    _, vectors = np.linalg.eigh(np.einsum("nki,nkj->nij", centred, centred))
+    values, vectors = np.linalg.eigh(np.einsum("nki,nkj->nij", centred, centred))
     normals = vectors[:, :, 0]
     outward = np.einsum("ni,ni->n", normals, points - points.mean(axis=0)) >= 0
     normals = np.where(outward[:, None], normals, -normals)
     radius = max(float(np.median(distance[:, -1])), 1e-6)
-    return normals, neighbours / (np.pi * radius**2)
+    noise = float(np.median(np.sqrt(np.maximum(values[:, 0], 0.0) / neighbours)))
+    return normals, neighbours / (np.pi * radius**2), noise

@@ -18,8 +18,20 @@ from robot.interface import SPOT, SpotGeometry
 
 FOOTPRINT_BAND = (SPOT.step_height, 1.0)
 """Heights above the floor that block the body: taller than Spot, so plans keep it out from under table tops."""
-ARM_BASE_RADIUS = 0.15  # clearance the arm's base needs around the shoulder (metres)
-"""Heights above the floor whose points the body's footprint must avoid (metres)."""
+ARM_BASE_RADIUS = 0.15
+"""Clearance the arm's base needs around the shoulder (metres)."""
+FOOTPRINT_CELL = 0.01
+"""The footprint band keeps one point per square of this side (metres): a dropped point lies within
+1.5 cm of a kept one, well inside BODY_MARGIN."""
+BODY_MARGIN = 0.1
+"""Clearance plans keep around the body's rectangle on every side (metres): the legs swing about
+5 cm beyond it, and the robot's localisation in the scan (a few cm) and the scan's noise take the rest."""
+
+GRASP_RADII = tuple(round(0.65 + 0.05 * i, 2) for i in range(12))
+"""Rings (metres from the target) of grasping stances: 5 cm apart, so one of them brings the body's
+front close to a table's edge, from 0.65 m (the front at the target) to 1.2 m (the arm's reach)."""
+GRASP_PER_RING = 24
+"""Stances per ring (15 degrees apart; successive rings are turned by half of that)."""
 
 CHECKS = {
     "in_bounds": "outside the scan bounds",
@@ -88,11 +100,13 @@ class ObstacleMap:
         *,
         floor_height: float | None = None,
         band: tuple[float, float] = FOOTPRINT_BAND,
+        footprint_cell: float = FOOTPRINT_CELL,
     ) -> "ObstacleMap":
         """Build the map from scan ``points`` (N, 3) minus ``exclude`` (a boolean mask or indices).
 
         ``floor_height`` defaults to the 1st percentile of the scan's z; ``band`` is the footprint
-        height band above it.
+        height band above it. The band's points keep one per ``footprint_cell`` square of the floor
+        plane (a wall's column of points is one obstacle there).
         """
         points = _points(points, "points")
         keep = np.ones(len(points), dtype=bool)
@@ -113,7 +127,7 @@ class ObstacleMap:
         floor = float(np.percentile(points[:, 2], 1.0)) if floor_height is None else float(floor_height)
         rest = points[keep]
         in_band = (rest[:, 2] >= floor + band[0]) & (rest[:, 2] <= floor + band[1])
-        footprint = np.ascontiguousarray(rest[in_band, :2])
+        footprint = _one_per_cell(rest[in_band, :2], footprint_cell)
         return cls(
             floor_height=floor,
             bounds=np.stack([points[:, :2].min(axis=0), points[:, :2].max(axis=0)]),
@@ -121,6 +135,18 @@ class ObstacleMap:
             footprint_tree=cKDTree(footprint, balanced_tree=False, compact_nodes=False),
             sight_tree=cKDTree(rest, balanced_tree=False, compact_nodes=False),
         )
+
+
+def _one_per_cell(points_xy: np.ndarray, cell: float) -> np.ndarray:
+    """The first of ``points_xy`` (N, 2) in each ``cell``-sized square, as a contiguous array."""
+    if cell <= 0:
+        raise ValueError(f"footprint_cell must be positive, got {cell}")
+    if len(points_xy) == 0:
+        return np.zeros((0, 2))
+    index = np.floor((points_xy - points_xy.min(axis=0)) / cell).astype(np.int64)
+    keys = index[:, 0] * (int(index[:, 1].max()) + 1) + index[:, 1]
+    first = np.unique(keys, return_index=True)[1]
+    return np.ascontiguousarray(points_xy[np.sort(first)])
 
 
 def ring_poses(centre: np.ndarray, radii, per_ring: int, height: float) -> tuple[np.ndarray, np.ndarray]:
@@ -178,7 +204,8 @@ def footprint_free(tree: cKDTree, points_xy: np.ndarray, poses: np.ndarray, half
 def line_of_sight(
     obstacles: ObstacleMap, eyes: np.ndarray, target_tree: cKDTree, goal: np.ndarray, clearance: float
 ) -> np.ndarray:
-    """(C,) True where the segment eye -> ``goal`` passes no obstacle point within ``clearance``.
+    """(C,) True where the segment eye -> ``goal`` ((3,) or one per eye, (C, 3)) passes no obstacle
+    point within ``clearance``.
 
     Samples lie 2/3 ``clearance`` apart, so every point within 0.94 ``clearance`` of the segment is
     caught. The segment ends where it first comes within ``clearance`` of the target's own points
@@ -202,13 +229,13 @@ def plan_body_poses(
     target_points: np.ndarray,
     obstacles: ObstacleMap,
     *,
-    radii=(0.7, 0.85, 1.0, 1.15),
-    per_ring: int = 16,
+    radii=GRASP_RADII,
+    per_ring: int = GRASP_PER_RING,
     bounds: np.ndarray | None = None,
     weights: JointWeights = JointWeights(),
-    margin: float = 0.05,
+    margin: float = BODY_MARGIN,
     sight_clearance: float = 0.03,
-    obstacle_horizon: float = 2.0,
+    obstacle_horizon: float = 0.75,
     geometry: SpotGeometry = SPOT,
     include_invalid: bool = False,
     eye_lift: float = 0.35,
@@ -217,8 +244,9 @@ def plan_body_poses(
 
     Candidates lie on ``radii`` rings of ``per_ring`` each around the target centroid. Valid means:
     the footprint (grown by ``margin``) lies inside ``bounds`` (default: the scan's xy bounds) and
-    holds no footprint-band point, and the hand camera, raised ``eye_lift`` above the shoulder
-    as when Spot looks at a target, sees the centroid (``sight_clearance``).
+    holds no footprint-band point, the shoulder keeps ARM_BASE_RADIUS from every point, and the hand
+    camera, raised ``eye_lift`` above the shoulder as when Spot looks at a target or held low at the
+    shoulder (under a board), sees the centroid or the target's point nearest to it (``sight_clearance``).
     d_obstacles is capped at ``obstacle_horizon``: farther obstacles do not change where to stand.
     With ``include_invalid`` the invalid candidates follow the valid ones (for display).
     Raises NoBodyPoseError, counting the failed checks, when no candidate is valid.
@@ -241,9 +269,13 @@ def plan_body_poses(
     shoulders = poses[:, :3, :3] @ np.asarray(geometry.shoulder, dtype=float) + poses[:, :3, 3]
     # the arm's base stands above the body: it must not be under (or in) a table top
     collision_free &= ~np.isfinite(obstacles.sight_tree.query(shoulders, distance_upper_bound=ARM_BASE_RADIUS)[0])
-    eye = np.asarray(geometry.shoulder, dtype=float) + np.array([0.0, 0.0, eye_lift])
-    eyes = poses[:, :3, :3] @ eye + poses[:, :3, 3]
-    sight = line_of_sight(obstacles, eyes, cKDTree(target_points), centroid, sight_clearance)
+    target_tree = cKDTree(target_points)
+    sight = np.zeros(len(poses), dtype=bool)
+    for lift in (eye_lift, 0.0):  # the hand camera held high, or low in front of the shoulder
+        eyes = poses[:, :3, :3] @ (np.asarray(geometry.shoulder, dtype=float) + (0.0, 0.0, lift)) + poses[:, :3, 3]
+        nearest = target_points[target_tree.query(eyes)[1]]
+        for aim in (centroid, nearest):
+            sight |= line_of_sight(obstacles, eyes, target_tree, aim, sight_clearance)
 
     d_obstacles = np.minimum(
         obstacles.footprint_tree.query(poses[:, :2, 3], distance_upper_bound=obstacle_horizon)[0], obstacle_horizon

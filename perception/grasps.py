@@ -25,6 +25,9 @@ DEFAULT_HEIGHT = 0.02
 """graspnet's default finger height (m), for grasps whose source does not say."""
 DEFAULT_DEPTH = 0.02
 """graspnet's default grasp depth (m), for grasps whose source does not say."""
+APPROACH_DISTANCE = 0.3
+"""How far back along its approach the hand starts the straight-in move to a grasp (m): the
+executing leaf starts (and backs off) there, and estimators keep that stretch collision free."""
 
 _ROTATION_TOLERANCE = 1e-3
 
@@ -143,7 +146,7 @@ class Grasps:
 
     @property
     def widths(self) -> np.ndarray:
-        """Gripper openings (m) to approach with."""
+        """Gripper openings (m) to approach with (the object's width plus a clearance each side)."""
         return self.array[:, WIDTH]
 
     @property

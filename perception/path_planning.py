@@ -1,9 +1,13 @@
 """Walking paths for the body across the scan's floor plane.
 
 A grid of clearances (distance from each cell to the nearest footprint-band obstacle point or the
-scan's edge) is searched with Dijkstra (scipy): cells closer than the body's half width are
-blocked, cells inside the extra ``clearance`` margin cost more. The cell path is then shortcut to
-few straight segments and ends exactly at the goal pose.
+scan's edge) is searched with Dijkstra (scipy): cells closer than the body's half width plus the
+margin are blocked, cells where the body could not turn on the spot cost more. The cell path is cut
+to a few straight segments whose corners lie where the body can turn. The body walks forwards
+along each segment and turns on the spot between them; it reverses out first when it stands too
+close to something to turn, and walks the last stretch straight in along the goal's heading.
+Every turn and walk of the result is then checked against the footprint-band points with the
+body's rectangle grown by the margin, so the plan holds for the body, not just its centre line.
 """
 
 from __future__ import annotations
@@ -15,15 +19,18 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
-from perception.body_planning import ObstacleMap
+from perception.body_planning import BODY_MARGIN, ObstacleMap, footprint_free
 from perception.geometry import planar_pose, yaw_of
 from robot.interface import SPOT, SpotGeometry
 
 MARGIN_COST = 5.0
-"""Extra cost per metre walked inside the clearance margin (a metre there costs six outside)."""
+"""Extra cost per metre walked where the body could not turn (a metre there costs six outside)."""
 
 CLEARANCE_HORIZON = 1.0
 """Clearances are computed up to this distance (metres); farther obstacles read as this far."""
+
+SWEEP_STEP, SWEEP_ANGLE_STEP = 0.1, 0.05
+"""Spacing (m, rad) of the body poses at which a move's swept footprint is checked."""
 
 _NEIGHBOURS = ((1, 0), (0, 1), (1, 1), (1, -1))
 """Half of the 8-neighbourhood: the graph is undirected."""
@@ -38,12 +45,15 @@ class OccupancyGrid:
     """Clearance per cell of a floor-plane grid: metres from the cell centre to the nearest obstacle.
 
     Cell (i, j) is centred at ``origin + (i, j) * resolution``; the scan's edge counts as an obstacle
-    (nothing is known beyond it).
+    (nothing is known beyond it). ``tree`` indexes the obstacle points themselves, for exact checks
+    of the body's rectangle.
     """
 
     origin: np.ndarray  # (2,) xy of the centre of cell (0, 0)
     resolution: float
     clearance: np.ndarray  # (nx, ny) metres, capped at CLEARANCE_HORIZON
+    bounds: np.ndarray  # (2, 2) [[xmin, ymin], [xmax, ymax]] the grid covers
+    tree: cKDTree  # over the obstacle xy points
 
     @classmethod
     def from_tree(cls, tree: cKDTree, bounds: np.ndarray, resolution: float = 0.05) -> "OccupancyGrid":
@@ -60,7 +70,8 @@ class OccupancyGrid:
         to_points = tree.query(centres, distance_upper_bound=CLEARANCE_HORIZON)[0]
         to_edge = np.minimum(centres - bounds[0], bounds[1] - centres).min(axis=1)
         clearance = np.minimum(np.minimum(to_points, to_edge), CLEARANCE_HORIZON).reshape(shape)
-        return cls(origin=bounds[0].copy(), resolution=float(resolution), clearance=clearance)
+        return cls(origin=bounds[0].copy(), resolution=float(resolution), clearance=clearance,
+                   bounds=bounds.copy(), tree=tree)
 
     @classmethod
     def from_points(cls, points_xy: np.ndarray, bounds: np.ndarray, resolution: float = 0.05) -> "OccupancyGrid":
@@ -77,6 +88,11 @@ class OccupancyGrid:
     def shape(self) -> tuple[int, int]:
         return self.clearance.shape
 
+    @property
+    def points(self) -> np.ndarray:
+        """(P, 2) the obstacle points."""
+        return self.tree.data
+
     def cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Nearest cell (N, 2) of each point (N, 2), and whether the point lies on the grid (N,)."""
         index = np.rint((np.asarray(xy, dtype=float).reshape(-1, 2) - self.origin) / self.resolution).astype(int)
@@ -88,9 +104,91 @@ class OccupancyGrid:
         return self.origin + np.asarray(cells, dtype=float) * self.resolution
 
     def clearance_at(self, xy: np.ndarray) -> np.ndarray:
-        """Clearance of each point's nearest cell (N,); 0 off the grid."""
+        """A lower bound (N,) on each point's clearance: its nearest cell's less the distance to that
+        cell's centre (clearance changes no faster than the distance walked); 0 off the grid."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
         index, inside = self.cells(xy)
-        return np.where(inside, self.clearance[index[:, 0], index[:, 1]], 0.0)
+        offset = np.linalg.norm(xy - self.centres(index), axis=1)
+        return np.where(inside, np.maximum(self.clearance[index[:, 0], index[:, 1]] - offset, 0.0), 0.0)
+
+
+@dataclass(frozen=True)
+class _Body:
+    """The body's rectangle as plans treat it: half sizes grown by the margin on every side."""
+
+    half_length: float
+    half_width: float
+
+    @classmethod
+    def of(cls, geometry: SpotGeometry, margin: float) -> "_Body":
+        return cls(geometry.body_length / 2 + margin, geometry.body_width / 2 + margin)
+
+    @property
+    def turn_clearance(self) -> float:
+        """Clearance the grown rectangle needs to turn on the spot all the way round: its half diagonal."""
+        return float(np.hypot(self.half_length, self.half_width))
+
+    def grown(self, margin: float) -> "_Body":
+        return _Body(self.half_length + margin, self.half_width + margin)
+
+
+def turn_radius(geometry: SpotGeometry = SPOT, margin: float = 0.0) -> float:
+    """Clearance the body (grown by ``margin``) needs to turn on the spot: half its diagonal."""
+    return _Body.of(geometry, margin).turn_clearance
+
+
+def _sweep_poses(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Planar poses (K, 3: x, y, yaw) from ``a`` to ``b`` (x, y, yaw), the way the body moves: position
+    and heading linearly, the heading the short way round; at most SWEEP_STEP / SWEEP_ANGLE_STEP apart."""
+    turn = float(np.angle(np.exp(1j * (b[2] - a[2]))))
+    count = max(1, int(np.ceil(max(np.linalg.norm(b[:2] - a[:2]) / SWEEP_STEP, abs(turn) / SWEEP_ANGLE_STEP))))
+    fractions = np.linspace(0.0, 1.0, count + 1)
+    return np.column_stack([a[0] + fractions * (b[0] - a[0]), a[1] + fractions * (b[1] - a[1]),
+                            a[2] + fractions * turn])
+
+
+def _as_matrices(planar: np.ndarray) -> np.ndarray:
+    poses = np.repeat(np.eye(4)[None], len(planar), axis=0)
+    cos, sin = np.cos(planar[:, 2]), np.sin(planar[:, 2])
+    poses[:, 0, 0] = poses[:, 1, 1] = cos
+    poses[:, 1, 0], poses[:, 0, 1] = sin, -sin
+    poses[:, :2, 3] = planar[:, :2]
+    return poses
+
+
+def _footprints_free(grid: OccupancyGrid, planar: np.ndarray, body: _Body) -> np.ndarray:
+    """(K,) True where the rectangle at each planar pose (x, y, yaw) holds no obstacle point and lies
+    on the scan."""
+    poses = _as_matrices(planar)
+    local = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]], dtype=float) * [body.half_length, body.half_width]
+    corners = np.einsum("cij,kj->cki", poses[:, :2, :2], local) + poses[:, None, :2, 3]
+    on_scan = np.all((corners >= grid.bounds[0]) & (corners <= grid.bounds[1]), axis=(1, 2))
+    free = footprint_free(grid.tree, grid.points, poses, body.half_length, body.half_width)
+    return on_scan & free
+
+
+def _planar(pose: np.ndarray) -> np.ndarray:
+    return np.array([pose[0, 3], pose[1, 3], yaw_of(pose)])
+
+
+def move_is_free(grid: OccupancyGrid, a: np.ndarray, b: np.ndarray, body: _Body) -> bool:
+    """Whether the body's rectangle stays clear of every obstacle point while moving from pose ``a``
+    to pose ``b`` (4x4) as the walk interpolates them."""
+    return bool(_footprints_free(grid, _sweep_poses(_planar(a), _planar(b)), body).all())
+
+
+def footprint_slack(grid: OccupancyGrid, pose: np.ndarray, body: _Body, horizon: float = 0.5) -> float:
+    """How far the rectangle at ``pose`` could grow on every side before it holds an obstacle point
+    (metres, capped at ``horizon``; negative when a point lies inside it)."""
+    centre = pose[:2, 3]
+    near = grid.tree.query_ball_point(centre, body.turn_clearance + horizon)
+    if not near:
+        return horizon
+    delta = grid.points[near] - centre
+    cos, sin = pose[0, 0], pose[1, 0]
+    x, y = cos * delta[:, 0] + sin * delta[:, 1], -sin * delta[:, 0] + cos * delta[:, 1]
+    outside = np.maximum(np.abs(x) - body.half_length, np.abs(y) - body.half_width)
+    return float(min(outside.min(), horizon))
 
 
 def _grid_graph(free: np.ndarray, cost: np.ndarray, resolution: float) -> csr_matrix:
@@ -119,21 +217,33 @@ def _segment_clearance(grid: OccupancyGrid, start: np.ndarray, ends: np.ndarray)
     return grid.clearance_at(samples.reshape(-1, 2)).reshape(len(ends), count).min(axis=1)
 
 
-def shortcut(points: np.ndarray, grid: OccupancyGrid, wanted: float) -> np.ndarray:
+def shortcut(points: np.ndarray, grid: OccupancyGrid, wanted: float,
+             corner_ok: np.ndarray | None = None) -> np.ndarray:
     """Indices of the points kept when each is joined straight to the farthest one it may reach.
 
-    A straight segment may replace the path between two points when its clearance is at least
-    ``wanted``, or at least what the replaced stretch of the path had where that was less.
+    A straight segment may replace the path between two points when its clearance (the grid's lower
+    bound) is at least ``wanted``, or at least what the replaced stretch of the path had at its cell
+    centres where that was less, less half a cell's diagonal (the bound's slack off a centre). Where
+    ``corner_ok`` (N,) is given, a segment preferably ends at a point where it is True (where the
+    body can turn) or at the last point; only when none is in reach does it end elsewhere.
     """
     along = grid.clearance_at(points)
+    turnable = np.ones(len(points), dtype=bool) if corner_ok is None else np.asarray(corner_ok, dtype=bool).copy()
+    turnable[-1] = True
     kept, current = [0], 0
     while current < len(points) - 1:
-        needed = np.minimum(wanted, np.minimum.accumulate(along[current:])[1:])
+        needed = np.minimum(wanted, np.minimum.accumulate(along[current:])[1:] - _cell_slack(grid))
         ok = _segment_clearance(grid, points[current], points[current + 1:]) >= needed
         ok[0] = True  # the next point of the path itself is always reachable
-        current += 1 + int(np.flatnonzero(ok)[-1])
+        at_corner = ok & turnable[current + 1:]
+        current += 1 + int(np.flatnonzero(at_corner if at_corner.any() else ok)[-1])
         kept.append(current)
     return np.asarray(kept)
+
+
+def _cell_slack(grid: OccupancyGrid) -> float:
+    """How much less than its cell centre's clearance a point in the cell may have: half the diagonal."""
+    return grid.resolution / np.sqrt(2)
 
 
 def _pose_xy(pose, name: str) -> np.ndarray:
@@ -143,38 +253,132 @@ def _pose_xy(pose, name: str) -> np.ndarray:
     return pose[:2, 3].copy()
 
 
-def _approach_start(grid: OccupancyGrid, goal_pose: np.ndarray, distance: float,
-                    half_width: float) -> np.ndarray | None:
-    """The pose ``distance`` behind the goal along its heading, if the straight walk in is free."""
-    if distance <= 0:
+def _turnable(grid: OccupancyGrid, xy: np.ndarray, body: _Body) -> np.ndarray:
+    """(N,) whether the body can turn on the spot all the way round at each point (N, 2)."""
+    return grid.clearance_at(xy) >= body.turn_clearance
+
+
+def _straight_line(pose: np.ndarray, distances: np.ndarray, direction: float = 0.0) -> np.ndarray:
+    """Planar poses (K, 3) ``distances`` (K,) metres from ``pose`` towards ``direction`` (radians from
+    its heading: 0 forwards, pi / 2 to its left), all with ``pose``'s heading."""
+    x, y, yaw = _planar(pose)
+    return np.column_stack([x + distances * np.cos(yaw + direction), y + distances * np.sin(yaw + direction),
+                            np.full(len(distances), yaw)])
+
+
+def _free_prefix(grid: OccupancyGrid, line: np.ndarray, body: _Body) -> np.ndarray:
+    """(K,) whether the straight move from the first of ``line``'s poses (K, 3; sorted by distance
+    from it, at most 0.1 m apart) to each keeps the rectangle clear."""
+    return np.logical_and.accumulate(_footprints_free(grid, line, body))
+
+
+def _pose_of(planar: np.ndarray, like: np.ndarray) -> np.ndarray:
+    """The 4x4 pose of one planar pose (x, y, yaw) at the height of ``like``."""
+    return planar_pose(planar[0], planar[1], planar[2], float(like[2, 3]))
+
+
+_SIDEWAYS = (np.pi / 2, -np.pi / 2)
+"""Spot also walks sideways: the directions of a strafe, from the heading."""
+
+
+def _leave_start(grid: OccupancyGrid, start_pose: np.ndarray, body: _Body,
+                 first: _Body) -> np.ndarray | None:
+    """Where to walk straight to first (back, forth or sideways, keeping the heading) when the body
+    stands too close to something to turn, say right after walking up to a table; None when it can
+    turn already or no such move within 1.5 m gets it there. ``first`` is the rectangle it keeps clear."""
+    if _turnable(grid, start_pose[None, :2, 3], body)[0]:
         return None
-    pose = np.asarray(goal_pose, dtype=float) @ planar_pose(-distance, 0.0, 0.0)
-    inside = grid.cells(pose[None, :2, 3])[1][0]
-    if not inside or _segment_clearance(grid, pose[:2, 3], goal_pose[None, :2, 3])[0] < half_width:
-        return None
-    return pose
-
-
-def turn_radius(geometry: SpotGeometry = SPOT) -> float:
-    """Clearance the body needs to turn on the spot: half its diagonal."""
-    return float(np.hypot(geometry.body_length / 2, geometry.body_width / 2))
-
-
-def _back_out(grid: OccupancyGrid, start_pose: np.ndarray, geometry: SpotGeometry) -> np.ndarray | None:
-    """Where to reverse to first when the body stands too close to something to turn (say, right
-    after walking up to a table): straight back until it can turn. None when it can turn already."""
-    start = np.asarray(start_pose, dtype=float)
-    needed, half_width = turn_radius(geometry), geometry.body_width / 2
-    if grid.clearance_at(start[None, :2, 3])[0] >= needed:
-        return None
-    for distance in np.arange(0.1, 1.01, 0.1):
-        pose = start @ planar_pose(-distance, 0.0, 0.0)
-        inside = grid.cells(pose[None, :2, 3])[1][0]
-        if not inside or _segment_clearance(grid, start[:2, 3], pose[None, :2, 3])[0] < half_width:
-            return None
-        if grid.clearance_at(pose[None, :2, 3])[0] >= needed:
-            return pose
+    distances = np.arange(0.0, 1.51, 0.1)
+    for direction in (np.pi, 0.0, *_SIDEWAYS):  # reversing out is the usual way
+        line = _straight_line(start_pose, distances, direction)
+        ok = _free_prefix(grid, line, first) & _turnable(grid, line[:, :2], body)
+        if ok.any():
+            return _pose_of(line[int(np.argmax(ok))], start_pose)
     return None
+
+
+def _approach_starts(grid: OccupancyGrid, goal_pose: np.ndarray, distance: float, body: _Body,
+                     count: int = 6) -> list[np.ndarray]:
+    """Up to ``count`` places to start the straight walk in to the goal, best first. Forwards along
+    the goal's heading from ``distance`` behind it (up to 1 m farther, else nearer), or sideways from
+    beside it (into a gap too tight to turn in); places where the body can turn come first, the nearest
+    of each kind first. Empty when ``distance`` is 0."""
+    if distance <= 0:
+        return []
+    steps = np.arange(0.0, distance + 1.01, 0.1)  # from the goal outwards
+    behind = np.concatenate([steps[steps >= distance - 1e-9], steps[(steps < distance - 1e-9) & (steps > 0)][::-1]])
+    lines = [(_straight_line(goal_pose, steps, np.pi), behind)]
+    sideways = np.arange(0.0, 2.01, 0.1)
+    lines += [(_straight_line(goal_pose, sideways, side), sideways[3:]) for side in _SIDEWAYS]
+    turnable, other = [], []
+    for line, wanted in lines:
+        free = _free_prefix(grid, line, body)
+        can_turn = _turnable(grid, line[:, :2], body)
+        for d in wanted:
+            i = int(np.argmin(np.abs(np.linalg.norm(line[:, :2] - line[0, :2], axis=1) - d)))
+            if free[i]:
+                (turnable if can_turn[i] else other).append(_pose_of(line[i], goal_pose))
+    return (turnable[:count] + other)[:count]
+
+
+def stances_reachable(grid: OccupancyGrid, poses: np.ndarray, *, margin: float = BODY_MARGIN,
+                      reach: float = 2.0, geometry: SpotGeometry = SPOT) -> np.ndarray:
+    """(C,) whether the body can walk into each pose (C, 4, 4) as plan_path does: straight in,
+    forwards along its heading or sideways, from within ``reach`` metres where it can turn.
+
+    A conservative test on the grid alone (cheap enough for every body candidate): the centre line
+    keeps the half width beside it (walking forwards) or the half length (sideways).
+    """
+    body = _Body.of(geometry, margin)
+    poses = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
+    distances = np.arange(0.0, reach + 1e-9, grid.resolution / 2)
+    yaw = np.arctan2(poses[:, 1, 0], poses[:, 0, 0])
+    reachable = np.zeros(len(poses), dtype=bool)
+    for direction, beside in ((np.pi, body.half_width), *((side, body.half_length) for side in _SIDEWAYS)):
+        heading = np.stack([np.cos(yaw + direction), np.sin(yaw + direction)], axis=1)
+        line = poses[:, None, :2, 3] + distances[None, :, None] * heading[:, None, :]
+        clearance = grid.clearance_at(line.reshape(-1, 2)).reshape(len(poses), len(distances))
+        free = np.logical_and.accumulate(clearance >= beside - _cell_slack(grid), axis=1)
+        reachable |= np.any(free & (clearance >= body.turn_clearance), axis=1)
+    return reachable
+
+
+@dataclass(frozen=True)
+class _Search:
+    """Dijkstra's shortest paths over the grid from one start, to read off the path to any cell."""
+
+    grid: OccupancyGrid
+    distance: np.ndarray
+    previous: np.ndarray
+    source: int
+
+    @classmethod
+    def run(cls, grid: OccupancyGrid, start: np.ndarray, body: _Body, clearance: float) -> "_Search":
+        free = grid.clearance >= body.half_width + _cell_slack(grid)  # so every point between free cells is free
+        cost = 1.0 + MARGIN_COST * (grid.clearance < body.half_width + clearance)
+        cell = grid.cells(start[None])[0][0]
+        source = int(cell[0] * grid.shape[1] + cell[1])
+        distance, previous = dijkstra(_grid_graph(free, cost, grid.resolution), directed=False,
+                                      indices=source, return_predecessors=True)
+        return cls(grid, distance, previous, source)
+
+    def corners(self, start: np.ndarray, goal: np.ndarray, body: _Body, clearance: float) -> np.ndarray | None:
+        """Corner points (K, 2) from ``start`` to ``goal`` for the body's centre: the cell path cut to
+        straight segments cornering where the body can turn; None when ``goal`` is cut off."""
+        cell = self.grid.cells(goal[None])[0][0]
+        node = int(cell[0] * self.grid.shape[1] + cell[1])
+        if not np.isfinite(self.distance[node]):
+            return None
+        chain = [node]
+        while chain[-1] != self.source:
+            chain.append(int(self.previous[chain[-1]]))
+        cells = np.column_stack(np.unravel_index(np.asarray(chain[::-1]), self.grid.shape))
+        points = self.grid.centres(cells)
+        points[0], points[-1] = start, goal
+        if len(points) == 1:
+            points = np.stack([start, goal])
+        turnable = _turnable(self.grid, points, body)
+        return points[shortcut(points, self.grid, body.half_width + clearance, turnable)]
 
 
 def plan_path(
@@ -183,62 +387,74 @@ def plan_path(
     obstacles: ObstacleMap | OccupancyGrid,
     *,
     resolution: float = 0.05,
-    clearance: float = 0.35,
+    clearance: float | None = None,
     final_approach: float = 0.6,
+    margin: float = BODY_MARGIN,
     geometry: SpotGeometry = SPOT,
 ) -> list[np.ndarray]:
     """Body waypoints (4x4, map frame) from ``start_pose`` to ``goal_pose``, which is the last one.
 
-    Intermediate waypoints head along the path; the start itself is not included. The body needs its
-    half width of clearance everywhere and prefers ``clearance`` more (the default leaves room to
-    turn the 1.1 m body). The last ``final_approach`` metres are walked straight in along the goal's
-    heading, so the body does not turn next to what it is walking up to (0 turns that off).
+    Waypoints turn on the spot or walk forwards along the heading; the start itself is not included.
+    The body's rectangle grown by ``margin`` keeps clear of every obstacle point on every move (the
+    first move, out of a start already closer than that, keeps the clearance it starts with); the
+    path prefers ``clearance`` more beside the body (None: enough to turn anywhere along it). The
+    last ``final_approach`` metres or so are walked straight in along the goal's heading, so the body
+    does not turn next to what it is walking up to (0 turns that off).
     An OccupancyGrid is used as given (its own resolution); an ObstacleMap is gridded at ``resolution``.
-    Raises NoPathError when an end is off the scan or in collision, or the goal is cut off.
+    Raises NoPathError when an end is off the scan or in collision, the goal is cut off, or no
+    turn-and-walk path keeps the margin.
     """
     start, goal = _pose_xy(start_pose, "start_pose"), _pose_xy(goal_pose, "goal_pose")
-    if clearance < 0:
-        raise ValueError(f"clearance must be non-negative, got {clearance}")
+    start_pose, goal_pose = np.asarray(start_pose, dtype=float), np.asarray(goal_pose, dtype=float)
+    if margin < 0 or (clearance is not None and clearance < 0):
+        raise ValueError(f"margin and clearance must be non-negative, got {margin} and {clearance}")
     grid = obstacles if isinstance(obstacles, OccupancyGrid) else OccupancyGrid.from_obstacles(obstacles, resolution)
-    half_width = geometry.body_width / 2
-    ends, on_grid = grid.cells(np.stack([start, goal]))
-    rooms = grid.clearance_at(np.stack([start, goal]))
-    for name, xy, inside, room in zip(("start", "goal"), (start, goal), on_grid, rooms):
-        if not inside:
+    bare, body = _Body.of(geometry, 0.0), _Body.of(geometry, margin)
+    for name, xy, pose, footprint in (("start", start, start_pose, bare), ("goal", goal, goal_pose, body)):
+        if not grid.cells(xy[None])[1][0]:
             raise NoPathError(f"{name} pose at {np.round(xy, 2).tolist()} lies outside the scanned area")
-        if room < half_width:
+        room = grid.clearance_at(xy[None])[0]
+        if room < footprint.half_width or footprint_slack(grid, pose, footprint) < 0:
             raise NoPathError(f"{name} pose at {np.round(xy, 2).tolist()} is {room:.2f} m from the nearest obstacle; "
-                              f"the body needs {half_width:.2f} m")
+                              f"the body needs {footprint.half_width:.2f} m beside it and its footprint free")
+    first = bare.grown(min(margin, footprint_slack(grid, start_pose, bare, horizon=margin)))
+    extra = body.turn_clearance - body.half_width + _cell_slack(grid) if clearance is None else clearance
 
-    backed = _back_out(grid, start_pose, geometry)
-    if backed is not None:
-        return [backed] + plan_path(backed, goal_pose, grid, clearance=clearance,
-                                    final_approach=final_approach, geometry=geometry)
-    approach = _approach_start(grid, goal_pose, final_approach, half_width)
-    if approach is not None:
-        before = plan_path(start_pose, approach, grid, clearance=clearance, final_approach=0.0,
-                           geometry=geometry)
-        return before + [np.asarray(goal_pose, dtype=float).copy()]
-
-    free = grid.clearance >= half_width
-    cost = 1.0 + MARGIN_COST * (grid.clearance < half_width + clearance)
-    nodes = ends[:, 0] * grid.shape[1] + ends[:, 1]
-    distance, previous = dijkstra(_grid_graph(free, cost, grid.resolution), directed=False,
-                                  indices=int(nodes[0]), return_predecessors=True)
-    if not np.isfinite(distance[nodes[1]]):
+    leave = _leave_start(grid, start_pose, body, first)
+    turn_from = start_pose if leave is None else leave
+    search = _Search.run(grid, turn_from[:2, 3], body, extra)
+    failure = None
+    for walk_to in [*_approach_starts(grid, goal_pose, final_approach, body), goal_pose]:
+        corners = search.corners(turn_from[:2, 3], walk_to[:2, 3], body, extra)
+        if corners is None:
+            continue
+        waypoints = ([] if leave is None else [leave]) + _turn_then_walk(corners, float(goal_pose[2, 3]),
+                                                                         turn_from, walk_to)
+        if walk_to is not goal_pose:
+            waypoints.append(goal_pose.copy())
+        failure = _blocked_move(grid, start_pose, waypoints, body, first, margin)
+        if failure is None:
+            return waypoints
+    if failure is None:
         raise NoPathError(f"no path from {np.round(start, 2).tolist()} to {np.round(goal, 2).tolist()}: the goal is "
-                          f"cut off from the start for a body needing {half_width:.2f} m of clearance")
-    chain = [int(nodes[1])]
-    while chain[-1] != nodes[0]:
-        chain.append(int(previous[chain[-1]]))
-    cells = np.column_stack(np.unravel_index(np.asarray(chain[::-1]), grid.shape))
-    points = grid.centres(cells)
-    points[0], points[-1] = start, goal
-    if len(points) == 1:
-        points = np.stack([start, goal])
+                          f"cut off from the start for a body needing {body.half_width:.2f} m of clearance")
+    raise NoPathError(failure)
 
-    corners = points[shortcut(points, grid, half_width + clearance)]
-    return _turn_then_walk(corners, float(goal_pose[2, 3]), start_pose, goal_pose)
+
+def _blocked_move(grid: OccupancyGrid, start_pose: np.ndarray, waypoints: list[np.ndarray], body: _Body,
+                  first: _Body, margin: float) -> str | None:
+    """What blocks the first move whose swept rectangle holds an obstacle point, or None; the first
+    move is checked with the ``first`` rectangle, every later one with ``body``."""
+    previous = start_pose
+    for index, waypoint in enumerate(waypoints):
+        if not move_is_free(grid, previous, waypoint, first if index == 0 else body):
+            turn = np.degrees(np.angle(np.exp(1j * (yaw_of(waypoint) - yaw_of(previous)))))
+            what = (f"turning {turn:.0f} degrees at" if np.allclose(previous[:2, 3], waypoint[:2, 3])
+                    else "walking from")
+            return (f"no safe way to {np.round(waypoints[-1][:2, 3], 2).tolist()}: {what} "
+                    f"{np.round(previous[:2, 3], 2).tolist()} the body would come within {margin:.2f} m of an obstacle")
+        previous = waypoint
+    return None
 
 
 def _turn_then_walk(corners: np.ndarray, height: float, start_pose: np.ndarray,
@@ -254,6 +470,8 @@ def _turn_then_walk(corners: np.ndarray, height: float, start_pose: np.ndarray,
         direction = float(np.arctan2(step[1], step[0]))
         if abs(np.angle(np.exp(1j * (direction - heading)))) > 1e-3:
             waypoints.append(planar_pose(here[0], here[1], direction, height))  # turn on the spot
+        elif waypoints:
+            waypoints.pop()  # straight on: one walk to the farther corner
         waypoints.append(planar_pose(there[0], there[1], direction, height))
         heading = direction
     if waypoints:

@@ -21,6 +21,7 @@ from perception.drawers.detections import (
 from perception.drawers.fusion import fuse_detections
 from perception.drawers.geometric_detector import GeometricDetectorConfig, GeometricDrawerDetector
 from perception.drawers.matching import match_handles_to_drawers
+from perception.drawers.yolo_detector import WeightsError, YoloDrawerDetector, train_doordetect
 
 __all__ = [
     "CLASS_NAMES",
@@ -34,10 +35,13 @@ __all__ = [
     "GeometricDetectorConfig",
     "GeometricDrawerDetector",
     "RefinementRejected",
+    "WeightsError",
+    "YoloDrawerDetector",
     "drawer_axis",
     "estimate_drawer",
     "fuse_detections",
     "handle_position",
     "match_handles_to_drawers",
     "refine",
+    "train_doordetect",
 ]

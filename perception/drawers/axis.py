@@ -94,7 +94,8 @@ def drawer_axis(
 ) -> DrawerAxis:
     """Pull axis of a drawer: the normal of the RANSAC plane (open3d ``segment_plane``) through its front
     points, oriented towards the camera. At most ``max_points`` points (a seeded sample) are fitted; the
-    inlier count is over all front points."""
+    inlier count is over all front points. open3d's RANSAC runs on several threads, so a result can differ
+    slightly from run to run despite the seed."""
     if distance <= 0 or ransac_n < 3 or iterations < 1 or max_points < ransac_n:
         raise DrawerPerceptionError(
             f"need distance > 0, ransac_n >= 3, iterations >= 1, max_points >= ransac_n; got "

@@ -1,11 +1,12 @@
 """A drawer and handle detector from depth alone, for scenes no trained model has seen (and the simulator).
 
-Per capture: back-project the depth, fit the dominant vertical planes with RANSAC; within each plane, the drawer fronts are the connected regions of in-plane pixels
-once the seams between them (pixels behind the plane or without depth) are removed; handles are compact
-regions standing 1-7 cm proud of a front (bars, knobs), or recessed 1-5 cm into it (cup handles), that
-the front surrounds. Sizes are checked in metres on the plane, so the detector works at any range and
-viewing angle. A front is reported only with a handle on it, since a bare panel (a cabinet's side, a
-wall) looks the same to depth.
+Per capture: back-project the depth and fit the dominant vertical planes with RANSAC. Within each plane,
+the drawer fronts are the connected regions of in-plane pixels once the seams between them (pixels behind
+the plane or without depth) are removed; handles are compact regions standing 1-7 cm proud of a front
+(bars, knobs), or recessed 1-5 cm into it (cup handles), that the front surrounds. Sizes are checked in
+metres on the plane, so the detector works at any range and viewing angle, and tolerances grow with the
+depth noise measured on each plane. A front is reported only with a handle on it, since a bare panel (a
+cabinet's side, a wall) looks the same to depth.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ class GeometricDetectorConfig:
     """Thresholds of :class:`GeometricDrawerDetector`; lengths in metres, (low, high) pairs are ranges."""
 
     plane_distance: float = 0.01  # a pixel within this of a plane lies on it
-    seam_distance: float = 0.005  # a front pixel's line medians lie within this (or twice the noise) of it
+    seam_distance: float = 0.005  # least tolerance for a front pixel's line medians (more with noise)
+    seam_contrast: float | None = 6.0  # grey levels a dark seam line lies below its sides (None: no colour)
     max_planes: int = 4  # planes fitted per capture (floor, walls and table tops are skipped)
     sample_points: int = 8000  # depth points RANSAC sees
     ransac_iterations: int = 300
@@ -57,10 +59,11 @@ class GeometricDetectorConfig:
                 raise DrawerPerceptionError(
                     f"GeometricDetectorConfig.{field.name} must be (low, high) with 0 <= low < high, got {value}"
                 )
-        if self.plane_distance <= 0 or self.seam_distance <= 0 or self.sample_points < 3 or self.max_planes < 1 or self.ransac_iterations < 1:
+        if (self.plane_distance <= 0 or self.seam_distance <= 0 or self.sample_points < 3 or self.max_planes < 1
+                or self.ransac_iterations < 1):
             raise DrawerPerceptionError(
-                "GeometricDetectorConfig needs plane_distance > 0, seam_distance > 0, sample_points >= 3, max_planes >= 1 "
-                "and ransac_iterations >= 1"
+                "GeometricDetectorConfig needs plane_distance > 0, seam_distance > 0, sample_points >= 3, "
+                "max_planes >= 1 and ransac_iterations >= 1"
             )
         if min(self.handle_offset[0], self.recess_depth[0]) < self.plane_distance:
             raise DrawerPerceptionError(
@@ -112,6 +115,7 @@ class GeometricDrawerDetector:
         rows, cols = rows[pick], cols[pick]
         sample = np.column_stack([rays.x[cols], rays.y[rows], np.ones(len(pick), np.float32)]) * depth[rows, cols, None]
         up_camera = np.asarray(capture.camera_pose, dtype=float)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+        seams = _dark_lines(np.asarray(capture.color), cfg.seam_contrast) if cfg.seam_contrast is not None else None
         claimed = np.zeros_like(valid)
         detections: list[Detection2D] = []
         for _ in range(cfg.max_planes):
@@ -120,39 +124,44 @@ class GeometricDrawerDetector:
                 break
             normal, offset = fitted
             residual = np.abs(sample @ normal + offset)
-            sample = sample[residual >= cfg.plane_distance]
+            noise = 1.4826 * float(np.median(residual[residual < 3 * cfg.plane_distance]))  # robust sigma
+            sample = sample[residual >= max(cfg.plane_distance, 2.5 * noise)]
             if abs(float(normal @ up_camera)) > np.sin(np.radians(cfg.max_tilt_deg)):
                 continue  # floor, table top, ceiling: not a front
             across = unit(np.cross(up_camera, normal))
-            noise = 1.4826 * float(np.median(residual[residual < 3 * cfg.plane_distance]))  # robust sigma
             plane = _Plane(normal, offset, across, np.cross(normal, across), noise)
-            in_plane, found = self._plane_detections(plane, depth, valid, claimed, rays)
+            in_plane, found = self._plane_detections(plane, depth, valid, claimed, seams, rays)
             detections += found
             claimed |= in_plane
         return detections
 
-    def _plane_detections(self, plane: _Plane, depth, valid, claimed, rays: _Rays) -> tuple[np.ndarray, list[Detection2D]]:
+    def _plane_detections(self, plane: _Plane, depth, valid, claimed, seams, rays: _Rays
+                          ) -> tuple[np.ndarray, list[Detection2D]]:
         """The pixels on ``plane`` and the fronts (among pixels not ``claimed`` by an earlier plane) and
         handles found on it; fronts without a handle are dropped unless ``bare_fronts``.
 
-        Front pixels must lie on the plane after a 15-pixel median along their row and along their column:
-        that keeps the thin seams between fronts (a median along a seam stays behind the plane) while it
-        suppresses depth noise and dropouts. Tolerances grow with the plane's measured depth noise."""
+        Distances from the plane are judged after 5- and 15-pixel medians along each pixel's row and
+        column, which suppress depth noise and dropouts yet keep thin lines: a median along a seam stays
+        behind the plane, one along a bar stays in front of it (the short median follows slanted lines,
+        the long one sees shallow ones through more noise). Front pixels must have every median on the
+        plane and no dark line in the colour image (``seams``); tolerances grow with the plane's noise."""
         cfg = self.config
-        noise = plane.noise
-        on_tolerance = max(cfg.plane_distance, 2.0 * noise)
-        seam_tolerance = max(cfg.seam_distance, 2.5 * _LINE_MEDIAN_SIGMA * noise)
         n = plane.normal.astype(np.float32)
         signed = depth * (n[0] * rays.x[None, :] + n[1] * rays.y[:, None] + n[2]) + np.float32(plane.offset)
-        in_plane = valid & (np.abs(signed) < on_tolerance)
+        in_plane = valid & (np.abs(signed) < max(cfg.plane_distance, 2.0 * plane.noise))
         behind = np.where(valid, signed, np.float32(-1.0))  # no depth counts as a deep seam
-        core = (np.abs(_line_median(behind, axis=1)) < seam_tolerance) & (
-            np.abs(_line_median(behind, axis=0)) < seam_tolerance)
-        proud_from = max(cfg.handle_offset[0], 1.2 * on_tolerance)
-        recess_from = max(cfg.recess_depth[0], 1.2 * on_tolerance)
-        proud = valid & (signed >= proud_from) & (signed <= cfg.handle_offset[1])
-        recessed = valid & (signed <= -recess_from) & (signed >= -cfg.recess_depth[1])
-        max_spread = cfg.max_handle_spread + 2.6 * noise  # 2.6 sigma: the 10-90 % width of the noise
+        core = np.ones_like(valid) if seams is None else ~seams
+        short = []
+        for axis in (0, 1):
+            for length, median in _line_medians(behind, axis).items():
+                core &= np.abs(median) < max(cfg.seam_distance, 3.0 * _MEDIAN_SIGMA[length] * plane.noise)
+                if length == 5:
+                    short.append(median)
+        rise, sink = np.maximum(*short), np.minimum(*short)  # the more proud / more recessed direction
+        least = 3.0 * _MEDIAN_SIGMA[5] * plane.noise
+        proud = valid & (rise >= max(cfg.handle_offset[0], least)) & (rise <= cfg.handle_offset[1])
+        recessed = valid & (sink <= -max(cfg.recess_depth[0], least)) & (sink >= -cfg.recess_depth[1])
+        max_spread = cfg.max_handle_spread + 2.6 * plane.noise  # 2.6 sigma: the 10-90 % width of the noise
         handles = self._handles(proud, in_plane, valid, depth, rays, plane, max_spread, recessed=False)
         handles += self._handles(recessed, in_plane, valid, depth, rays, plane, max_spread, recessed=True)
         fronts = self._fronts(core & ~claimed, depth, rays, plane)
@@ -267,16 +276,28 @@ def _shifted(image: np.ndarray, offsets, axis: int) -> list[np.ndarray]:
     return [padded[:, reach + o:reach + o + size] if axis == 1 else padded[reach + o:reach + o + size] for o in offsets]
 
 
-_LINE_MEDIAN_SIGMA = 0.4
-"""About how much of Gaussian noise's sigma :func:`_line_median` leaves."""
+_MEDIAN_SIGMA = {5: 0.54, 15: 0.4}
+"""About how much of Gaussian noise's sigma the 5- and 15-pixel line medians leave."""
 
 
-def _line_median(image: np.ndarray, axis: int) -> np.ndarray:
-    """A robust 15-pixel median along ``axis``: the median of three 5-pixel medians (centred at -5, 0, +5),
-    each by the min/max network med3(e, max(min(a, b), min(c, d)), min(max(a, b), max(c, d)))."""
+def _line_medians(image: np.ndarray, axis: int) -> dict[int, np.ndarray]:
+    """5- and 15-pixel medians along ``axis``. The 5-pixel one is the exact median by the min/max network
+    med3(e, max(min(a, b), min(c, d)), min(max(a, b), max(c, d))); the 15-pixel one is the median of three
+    5-pixel medians centred at -5, 0 and +5 (robust, and it follows slanted seams less well)."""
     a, b, e, c, d = _shifted(image, (-2, -1, 0, 1, 2), axis)
     median5 = _med3(e, np.maximum(np.minimum(a, b), np.minimum(c, d)), np.minimum(np.maximum(a, b), np.maximum(c, d)))
-    return _med3(*_shifted(median5, (-5, 0, 5), axis))
+    return {5: median5, 15: _med3(*_shifted(median5, (-5, 0, 5), axis))}
+
+
+def _dark_lines(color: np.ndarray, contrast: float, reach: int = 3) -> np.ndarray:
+    """Pixels darker by ``contrast`` grey levels than both pixels ``reach`` away above and below, or left
+    and right: the shadowed seams between fronts (lines up to 2 * reach - 1 pixels wide)."""
+    gray = cv2.cvtColor(np.ascontiguousarray(color, dtype=np.uint8), cv2.COLOR_RGB2GRAY).astype(np.float32)
+    lines = np.zeros(gray.shape, dtype=bool)
+    for axis in (0, 1):
+        before, after = _shifted(gray, (-reach, reach), axis)
+        lines |= gray <= np.minimum(before, after) - contrast
+    return lines
 
 
 def _contains(box, point) -> bool:
@@ -298,16 +319,19 @@ class _Footprint(NamedTuple):
 
 
 def _footprint(labels: np.ndarray, label: int, rect, depth: np.ndarray, rays: _Rays, plane: _Plane) -> _Footprint:
-    """One labelled region's pixels with depth (about 4000 at most) measured on ``plane``; each pixel's
-    area on the plane is z^2 / (fx fy |n . ray|)."""
+    """One labelled region's pixels with depth (about 4000 at most) measured on ``plane``: each pixel's ray
+    is cut with the plane moved to the region's median distance (so depth noise does not widen it), and
+    counts z^2 / (fx fy |n . ray|) square metres."""
     x, y, w, h = rect
     rows, cols = np.nonzero((labels[y:y + h, x:x + w] == label) & (depth[y:y + h, x:x + w] > 0))
     step = max(1, len(rows) // 4000)
     rows, cols = rows[::step] + y, cols[::step] + x
-    z = depth[rows, cols]
-    directions = np.column_stack([rays.x[cols], rays.y[rows], np.ones(len(z), np.float32)])
+    directions = np.column_stack([rays.x[cols], rays.y[rows], np.ones(len(rows), np.float32)]).astype(np.float64)
+    facing = directions @ plane.normal
+    facing = np.where(np.abs(facing) < 1e-3, -1e-3, facing)  # rays (nearly) along the plane
+    signed = depth[rows, cols] * facing + plane.offset
+    z = (float(np.median(signed)) - plane.offset) / facing
     points = directions * z[:, None]
-    facing = np.maximum(np.abs(directions @ plane.normal), 1e-3)
-    area = step * float(np.sum(z.astype(np.float64) ** 2 / facing)) / rays.focal_area
-    spread = np.subtract(*np.percentile(points @ plane.normal, [90, 10]))
-    return _Footprint(float(np.ptp(points @ plane.across)), float(np.ptp(points @ plane.up)), area, float(spread))
+    area = step * float(np.sum(z**2 / np.abs(facing))) / rays.focal_area
+    spread = float(np.subtract(*np.percentile(signed, [90, 10])))
+    return _Footprint(float(np.ptp(points @ plane.across)), float(np.ptp(points @ plane.up)), area, spread)

@@ -205,7 +205,7 @@ def random_cabinet(rng: np.random.Generator) -> CabinetDesign:
         heights = _front_heights(rng, int(rng.integers(1, 5)))
         small = rng.uniform(0.12, 0.2)
         rows = [(h, 1) for h in heights] + [(small, 2)]
-        front_width = rng.uniform(0.3, 0.4)
+        front_width = rng.uniform(0.3, 0.39)  # the full-width fronts below are twice that and a gap
         opening = 2 * front_width + 3 * gap
     depth = rng.uniform(0.42, 0.58)
     front = rng.uniform(0.016, 0.022)

@@ -5,7 +5,8 @@ normal lies within the friction cone (half angle atan(friction)) of the closing 
 body's edge or corner pressed into the flat inside of a finger pad takes the pad's normal;
 where the pad's own rim presses on a face, the face's normal counts.
 
-Held objects move rigidly with the hand; hard objects (``properties["slip"] > 0``) may slip
+Held objects move rigidly with the hand (a drawer held by its handle slides on its rail instead: see
+:mod:`robot.sim.drawer_physics`); hard objects (``properties["slip"] > 0``) may slip
 out when first moved, with a probability growing with the grasp's distance from their
 centroid; released or slipped objects fall straight down onto the surface below them.
 """
@@ -19,6 +20,7 @@ import numpy as np
 
 from perception.geometry import invert, make_pose, transform_points, unit
 from robot.sim.body_meshes import BodyMeshes
+from robot.sim.drawer_physics import DrawerGrip, is_drawer, on_handle
 from robot.sim.raycast import WorldRaycaster
 from robot.sim.spot_model import GRIPPER, GripperModel
 from robot.sim.world_model import Category, World
@@ -199,9 +201,13 @@ class Grip(Protocol):
 
     body: str
 
-    def follow(self, world: World, hand_pose: np.ndarray) -> np.ndarray | None:
-        """Move the held body with a hand commanded to ``hand_pose``; return the hand pose the
-        body lets the hand reach, or None when the body slipped out of the fingers."""
+    def follow(self, world: World, hand_pose: np.ndarray, stiffness: np.ndarray | None = None) -> np.ndarray | None:
+        """Move the held body with a hand commanded to ``hand_pose`` by an arm of translational
+        ``stiffness`` (3x3, map frame; None: stiff position control); return the hand pose the body
+        lets the hand reach, or None when the body slipped out of the fingers."""
+
+    def holding_back(self) -> str:
+        """What holds the hand back when it does not reach its commanded pose: the body, and why."""
 
 
 @dataclass
@@ -214,7 +220,7 @@ class RigidGrip:
     rng: np.random.Generator
     slip_checked: bool = False
 
-    def follow(self, world: World, hand_pose: np.ndarray) -> np.ndarray | None:
+    def follow(self, world: World, hand_pose: np.ndarray, stiffness: np.ndarray | None = None) -> np.ndarray | None:
         target = hand_pose @ self.hand_to_body
         if np.allclose(target, world.bodies[self.body].pose, atol=1e-12):
             return hand_pose
@@ -225,6 +231,9 @@ class RigidGrip:
         world.move(self.body, target)
         return hand_pose
 
+    def holding_back(self) -> str:
+        return self.body
+
 
 @dataclass
 class FixedGrip:
@@ -233,23 +242,26 @@ class FixedGrip:
     body: str
     hand_pose: np.ndarray
 
-    def follow(self, world: World, hand_pose: np.ndarray) -> np.ndarray | None:
+    def follow(self, world: World, hand_pose: np.ndarray, stiffness: np.ndarray | None = None) -> np.ndarray | None:
         return self.hand_pose
+
+    def holding_back(self) -> str:
+        return self.body
 
 
 def grip_for(
     world: World, meshes: BodyMeshes, outcome: GraspOutcome, hand_pose: np.ndarray, rng: np.random.Generator
 ) -> Grip:
-    """The grip a successful ``outcome`` gives at ``hand_pose``: objects move with the hand.
-
-    This is the extension point for articulated bodies: a drawer held by its handle gets a
-    :class:`FixedGrip` here until a grip that slides along its ``PrismaticJoint`` replaces it.
-    """
+    """The grip a successful ``outcome`` gives at ``hand_pose``: objects move with the hand, a drawer
+    whose handle both fingers closed on slides along its rail (:class:`DrawerGrip`), and anything else
+    (furniture, a drawer held elsewhere) holds the hand in place."""
     if outcome.body is None:
         raise ValueError(f"cannot grip: the grasp outcome holds nothing ({outcome.reason})")
     body = world.bodies[outcome.body]
+    plus, minus = outcome.contacts
     if body.category is Category.OBJECT:
-        plus, minus = outcome.contacts
         chance = slip_probability(world, meshes, body.name, plus.point, minus.point)
         return RigidGrip(body.name, invert(hand_pose) @ body.pose, chance, rng)
+    if is_drawer(body) and on_handle(meshes, body.name, np.stack([plus.point, minus.point])):
+        return DrawerGrip(body.name, np.asarray(hand_pose, dtype=float).copy(), body.joint.opening)
     return FixedGrip(body.name, hand_pose.copy())

@@ -16,7 +16,7 @@ from perception.geometry import interpolate_poses, planar_pose, pose_distance, y
 from robot.interface import CommandFeedback, CommandStatus
 from robot.sim.grasp_physics import GraspOutcome
 from robot.sim.spot_model import reach_error
-from robot.sim.spot_physics import SpotPhysics
+from robot.sim.spot_physics import SpotPhysics, Way
 
 WALK_SPEED = 0.6  # m/s
 TURN_SPEED = 0.8  # rad/s
@@ -153,6 +153,11 @@ class Compliance:
     max_force: float
     yields_on_contact: bool
 
+    @property
+    def matrix(self) -> np.ndarray:
+        """The translational stiffness as a 3x3 matrix in the map frame (N/m)."""
+        return self.task_rotation @ np.diag(self.stiffness) @ self.task_rotation.T
+
     def force(self, achieved: np.ndarray, desired: np.ndarray) -> float:
         """Magnitude of the spring force pulling the hand from ``achieved`` to ``desired`` (N)."""
         error = self.task_rotation.T @ (desired[:3, 3] - achieved[:3, 3])
@@ -167,8 +172,10 @@ class ArmMotion:
     """Moves the hand along a timed path with the gripper collision-checked in small steps.
 
     Path poses are expressed in ``frame()`` (map <- path frame: the map, or the body for a
-    stow). Every step checks the arm's reach, the gripper's collisions and the grip's
-    constraint (a body in the fingers may hold the hand back: the hook for jointed bodies).
+    stow). Every step checks the arm's reach, the gripper's collisions (a drawer it presses into is
+    pushed in; a compliant hand slides on it) and the grip's constraint: a body in the fingers may
+    hold the hand back, or guide it elsewhere (a drawer's rail), the hand then going on along the
+    path wherever it is let.
     """
 
     def __init__(
@@ -202,12 +209,18 @@ class ArmMotion:
                 error = reach_error(physics.body_pose, pose)
                 if error is not None:
                     return _failed(error)
-                hit = physics.hand_blocker(pose) if self._check_collisions else None
-                if hit is not None and not self._compliance.yields_on_contact:
-                    return _failed(f"hand collides with {hit}")
-                if hit is None and np.allclose(physics.place_hand(pose), pose, atol=1e-9):
+                way = physics.make_way(pose, slide=self._compliance.yields_on_contact) if self._check_collisions \
+                    else Way(None, pose)
+                if way.blocker is not None and not self._compliance.yields_on_contact:
+                    return _failed(f"hand collides with {way.blocker}")
+                before = physics.hand_pose
+                achieved = before if way.blocker is not None else physics.place_hand(way.pose, self._compliance.matrix)
+                if np.allclose(achieved, pose, atol=1e-9):
                     continue
-                self._held_back_by, blocked = hit or physics.gripped, True
+                self._held_back_by = way.blocker or physics.holding_back() or way.pushed
+                if not np.allclose(achieved, before, atol=1e-9):
+                    continue  # guided elsewhere (a held drawer's rail, a pushed drawer): go on along the path
+                blocked = True
                 break
             if blocked:
                 break

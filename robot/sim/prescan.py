@@ -1,8 +1,11 @@
 """A simulated pre-scan: what an iPhone LiDAR scan followed by OpenMask3D would give for a world.
 
-The visible surfaces are sampled to a noisy coloured cloud; every furniture, drawer and object body
-gets an instance mask with segmentation noise (missed points, a merged neighbour, spurious masks)
-and a feature made by a text encoder from its label. The folder layout is a real scan's plus
+The visible surfaces are sampled to a noisy coloured cloud; every furniture and object body gets an
+instance mask with segmentation noise (missed points, a merged neighbour, spurious masks) and a feature
+made by a text encoder from its label. Drawer fronts are part of their cabinet's mask; cabinets,
+drawers and what lies in open drawers keep only the points a scanner passing in front of them sees (ray
+cast), and what lies in a closed drawer gets no points and no mask (a scanner's 1-2 cm resolution does
+not see through 5-10 mm seams). The folder layout is a real scan's plus
 ``ground_truth/`` (read only by scoring) and a SIMULATED.txt that says what it is.
 """
 
@@ -33,6 +36,10 @@ MAX_POINTS = 250_000  # the floor and walls are thinned first when a room would 
 VISIBLE_EPS = 0.002  # a sample this close to (or inside) another solid is hidden from the scanner
 MIN_MASK_POINTS = 10  # bodies with fewer visible points get no mask
 SPURIOUS_LABELS = ("lamp", "plant", "chair", "picture frame", "curtain", "rug")
+SCANNER_RANGE = 1.5  # metres from a cabinet the scanner passes, looking at it ...
+SCANNER_BEARINGS = (-60.0, -30.0, 0.0, 30.0, 60.0)  # ... from these directions off its front (degrees)
+SCANNER_HEIGHTS = (0.5, 1.1, 1.7)  # ... held this high
+CLOSED_OPENING = 0.02  # a drawer opened less than this is closed: a scanner cannot see through its seams
 SIMULATED_NOTE = (
     "This scan was simulated by spot-compose's simulator from a procedurally generated room; it is not a real "
     "scan. Its points, instance masks and mask features are synthetic (features come from a text encoder, not "
@@ -108,9 +115,74 @@ def _densities(parts: list[_PartMesh], areas: list[np.ndarray]) -> dict[Category
     return {category: DENSITY[category] * scale[category] * overall for category in Category}
 
 
+def _cabinet_groups(world: World) -> tuple[dict[int, str], set[int]]:
+    """Which cabinet each cabinet, drawer and thing resting in a drawer belongs to (by body index), and
+    which of those things lie in a closed drawer."""
+    names = list(world.bodies)
+    group, closed = {}, set()
+    for drawer in world.of_category(Category.DRAWER):
+        if drawer.parent not in world.bodies:
+            continue
+        group[names.index(drawer.parent)] = group[names.index(drawer.name)] = drawer.parent
+        inside, shut = [drawer.name], drawer.joint is not None and drawer.joint.opening < CLOSED_OPENING
+        while inside:  # what rests in the drawer, and what rests on that
+            inside = [b.name for b in world.bodies.values() if b.parent in inside]
+            for name in inside:
+                group[names.index(name)] = drawer.parent
+                if shut:
+                    closed.add(names.index(name))
+    return group, closed
+
+
+def _scanner_positions(world: World, cabinet: str) -> np.ndarray:
+    """Where the scanner passes in front of ``cabinet`` (K, 3), kept inside the room."""
+    axes = [b.joint.axis for b in world.of_category(Category.DRAWER) if b.parent == cabinet and b.joint is not None]
+    front = np.mean(axes, axis=0) * (1.0, 1.0, 0.0)
+    front /= np.linalg.norm(front)
+    side = np.cross([0.0, 0.0, 1.0], front)
+    centre = world.bodies[cabinet].pose[:3, 3]
+    positions = []
+    for bearing in np.radians(SCANNER_BEARINGS):
+        xy = centre + SCANNER_RANGE * (np.cos(bearing) * front + np.sin(bearing) * side)
+        positions += [(xy[0], xy[1], height) for height in SCANNER_HEIGHTS]
+    return np.clip(np.asarray(positions, dtype=float), world.bounds[0] + 0.05, world.bounds[1] - 0.05)
+
+
+def _seen(scene: o3d.t.geometry.RaycastingScene, points: np.ndarray, normals: np.ndarray,
+          positions: np.ndarray) -> np.ndarray:
+    """Which surface points (with their faces' normals) some scanner position sees with nothing in between."""
+    seen = np.zeros(len(points), dtype=bool)
+    for position in positions:
+        todo = np.flatnonzero(~seen)
+        offset = position - points[todo]
+        side = np.sign(np.einsum("ij,ij->i", offset, normals[todo]))[:, None]  # leave the face towards it
+        origins = points[todo] + 1e-3 * side * normals[todo]
+        offset = position - origins
+        distance = np.linalg.norm(offset, axis=1)
+        rays = np.column_stack([origins, offset / distance[:, None]]).astype(np.float32)
+        t_hit = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
+        seen[todo[t_hit >= distance - 2e-3]] = True
+    return seen
+
+
+def _keep_seen(world: World, parts: list[_PartMesh], group: dict[int, str], samples: list[tuple]) -> None:
+    """Filter, in place, each cabinet's samples (slot, points, normals) to those its scanner positions see."""
+    scene = _scene(*parts)
+    for cabinet in sorted(set(group.values())):
+        mine = [sample for sample in samples if group[sample[0]] == cabinet]
+        if not mine:
+            continue
+        seen = _seen(scene, np.concatenate([m[1] for m in mine]), np.concatenate([m[2] for m in mine]),
+                     _scanner_positions(world, cabinet))
+        for keep, (_, _, _, lists) in zip(np.split(seen, np.cumsum([len(m[1]) for m in mine])[:-1]), mine):
+            for array_list, index in lists:
+                array_list[index] = array_list[index][keep]
+
+
 def _sample_visible(world: World, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Points, colours and body indices of uniform surface samples a scanner inside the room sees."""
     parts = _part_meshes(world)
+    group, closed = _cabinet_groups(world)
     low, high = world.bounds[0] - 0.01, world.bounds[1] + 0.01
     corners, areas = [], []
     for part in parts:
@@ -125,13 +197,14 @@ def _sample_visible(world: World, rng: np.random.Generator) -> tuple[np.ndarray,
     scenes: dict[int, o3d.t.geometry.RaycastingScene] = {}
     bounds = np.stack([part.bounds for part in parts])  # (P, 2, 3)
     points, colors, bodies = [], [], []
+    in_cabinets = []  # (body, points, normals, where its arrays sit) of samples seen only from outside
     for index, (part, triangle, area) in enumerate(zip(parts, corners, areas)):
         counts = rng.poisson(area * density[part.category])
         which = np.repeat(np.arange(len(area)), counts)
         root, r2 = np.sqrt(rng.random(len(which))), rng.random(len(which))
         weights = np.column_stack([1 - root, root * (1 - r2), root * r2])
         samples = np.einsum("nk,nkd->nd", weights, triangle[which])
-        visible = np.ones(len(samples), dtype=bool)
+        visible = np.full(len(samples), part.body not in closed)  # a scanner cannot see through a seam
         overlapping = np.all((bounds[:, 0] <= part.bounds[1] + VISIBLE_EPS)
                              & (bounds[:, 1] >= part.bounds[0] - VISIBLE_EPS), axis=1)
         for other in np.flatnonzero(overlapping):
@@ -146,16 +219,25 @@ def _sample_visible(world: World, rng: np.random.Generator) -> tuple[np.ndarray,
                 query = o3d.core.Tensor(samples[near].astype(np.float32))
                 depth = scene.compute_signed_distance(query, nsamples=3).numpy()  # 3 rays: robust inside test
                 visible[np.flatnonzero(near)[depth < VISIBLE_EPS]] = False
+        if part.body in group and visible.any():
+            faces = triangle[which[visible]]
+            normals = np.cross(faces[:, 1] - faces[:, 0], faces[:, 2] - faces[:, 0])
+            normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+            slot = len(points)
+            in_cabinets.append((part.body, samples[visible], normals, ((points, slot), (colors, slot), (bodies, slot))))
         points.append(samples[visible])
         colors.append(np.broadcast_to(part.color, (int(visible.sum()), 3)))
         bodies.append(np.full(int(visible.sum()), part.body, dtype=np.int64))
+    if in_cabinets:
+        _keep_seen(world, parts, group, in_cabinets)
     return np.concatenate(points), np.concatenate(colors), np.concatenate(bodies)
 
 
-def _scene(part: _PartMesh) -> o3d.t.geometry.RaycastingScene:
+def _scene(*parts: _PartMesh) -> o3d.t.geometry.RaycastingScene:
     scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(part.vertices.astype(np.float32)),
-                        o3d.core.Tensor(part.triangles.astype(np.uint32)))
+    for part in parts:
+        scene.add_triangles(o3d.core.Tensor(part.vertices.astype(np.float32)),
+                            o3d.core.Tensor(part.triangles.astype(np.uint32)))
     return scene
 
 
@@ -247,9 +329,13 @@ def write_prescan(world: World, folder: str | Path, *, seed: int, encoder: TextE
     points, colors, body_index = points[order], colors[order], body_index[order]
 
     bodies = list(world.bodies.values())
-    instances = [index for index, body in enumerate(bodies) if body.category is not Category.STRUCTURE]
+    instances = [index for index, body in enumerate(bodies) if body.category not in (Category.STRUCTURE, Category.DRAWER)]
     instance_of_body = np.full(len(bodies), -1, dtype=np.int32)
     instance_of_body[instances] = np.arange(len(instances), dtype=np.int32)
+    index_of = {body.name: index for index, body in enumerate(bodies)}
+    for index, body in enumerate(bodies):  # a drawer front is part of its cabinet's instance
+        if body.category is Category.DRAWER and body.parent in index_of:
+            instance_of_body[index] = instance_of_body[index_of[body.parent]]
     instance_ids = instance_of_body[body_index]
     masks = _instance_masks(points, instance_ids, [bodies[i].label for i in instances], noise, rng)
     masks += _spurious_masks(points, noise, rng)

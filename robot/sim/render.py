@@ -46,8 +46,30 @@ class ShadingModel:
     pixel_noise: int = 3
 
 
+@dataclass(frozen=True)
+class CaptureTruth:
+    """Ground truth of one render (simulated; for scoring and the simulator's own detectors): the very
+    colour array the render returned, and per pixel the index into ``names`` of the body seen (-1: none)."""
+
+    color: np.ndarray
+    body_ids: np.ndarray  # (H, W) int32
+    names: tuple[str, ...]
+
+    def pixel_counts(self) -> dict[str, int]:
+        """How many pixels show each body seen."""
+        counts = np.bincount(self.body_ids[self.body_ids >= 0].ravel(), minlength=len(self.names))
+        return {name: int(count) for name, count in zip(self.names, counts) if count}
+
+    def mask(self, name: str) -> np.ndarray:
+        """(H, W) bool: the pixels that show body ``name``."""
+        if name not in self.names:
+            return np.zeros(self.body_ids.shape, dtype=bool)
+        return self.body_ids == self.names.index(name)
+
+
 class HandCameraRenderer:
-    """Renders what the hand camera sees by casting one ray per pixel into the world."""
+    """Renders what the hand camera sees by casting one ray per pixel into the world; ``last_truth``
+    holds the :class:`CaptureTruth` of the latest render."""
 
     def __init__(
         self,
@@ -69,6 +91,7 @@ class HandCameraRenderer:
         ).reshape(-1, 3).astype(np.float32)  # optical-frame directions with unit z: ray distance = z-depth
         self._ray_length = np.linalg.norm(self._pixel_rays, axis=1)
         self._rays = np.empty((len(self._pixel_rays), 6), dtype=np.float32)
+        self.last_truth: CaptureTruth | None = None
 
     def render(self, camera_pose: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """Colour (H, W, 3) uint8 and depth (H, W) float32 metres seen from ``camera_pose`` (map <- optical)."""
@@ -98,7 +121,6 @@ class HandCameraRenderer:
         depth[~valid] = 0.0
 
         shape = (self.intrinsics.height, self.intrinsics.width)
-        return (
-            np.clip(color, 0, 255).astype(np.uint8).reshape(*shape, 3),
-            depth.astype(np.float32).reshape(shape),
-        )
+        image = np.clip(color, 0, 255).astype(np.uint8).reshape(*shape, 3)
+        self.last_truth = CaptureTruth(image, hits.body_index.astype(np.int32).reshape(shape), hits.names)
+        return image, depth.astype(np.float32).reshape(shape)

@@ -6,6 +6,10 @@ difficulties follow the paper's Table I: easy = the middle of an open table, med
 beside other objects, hard = on a shelf under a board, low down, or in clutter.
 Furniture comes from ``FURNITURE_BUILDERS``; a builder (e.g. a cabinet with drawers) adds bodies,
 floor footprints and supporting surfaces to a :class:`RoomPlan`.
+
+A search room (``search_target`` given) has 1-2 cabinets or dressers (:mod:`robot.sim.cabinets`) with
+the target inside one closed drawer and 0-2 other items in others; ``cabinets`` also adds cabinets,
+with 0-2 items in their drawers, to a fetch room. Without either, rooms are as they always were.
 """
 
 from __future__ import annotations
@@ -19,8 +23,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from perception.geometry import invert, make_pose, planar_pose, transform_points
+from perception.geometry import invert, make_pose, planar_pose, transform_points, yaw_of
 from robot.interface import SPOT
+from robot.sim.cabinets import build_cabinet, fit_in_drawer, random_cabinet
 from robot.sim.objects import (
     OBJECT_KINDS,
     ObjectKind,
@@ -38,13 +43,25 @@ ROOM_SIZE = (5.0, 7.0)  # range of each side of the floor, metres
 CORRIDOR = 1.2  # free floor kept between furniture, and around free-standing furniture
 WALL_GAP = 0.02  # furniture backed onto a wall stands this far from it
 START_CLEARANCE = 0.8  # the robot starts at least this far from everything
-STANCE_RADII = (0.65, 0.8)  # grasping stances: body centre this far from the target
-SPOT_TOP = SPOT.body_height + 0.13  # top of Spot's body: furniture parts wholly above it pass over
+TARGET_DEPTH = 0.35
+"""A target's centre lies at most this far in from an open edge of its table or shelf (metres), so
+the arm reaches it from a stance that keeps the body out from under the top."""
+STANCE_RADII = tuple(round(0.65 + 0.05 * i, 2) for i in range(12))
+"""Grasping stances: body centre this far from the target (the body planner's rings)."""
+STANCE_CLEARANCE = 0.1  # the body planner's margin around the body's rectangle
+STANCE_BAND_TOP = 1.0  # parts reaching below this height block a stance, as in the body planner
+STANCE_REACH = SPOT.arm_reach - 0.1  # shoulder to target: the arm's reach, less room for the approach
 DISTRACTORS = (4, 8)
 DISTRACTOR_GAP = 0.03  # least gap between two objects
 SHELF_GAP = (0.15, 0.25)  # board above a hard, under-board target: this much clear height over it
 BOARD = 0.02  # shelf board and side thickness
 _ATTEMPTS = 200
+MAX_CABINETS = 2
+CABINET_FRONT_CLEARANCE = 1.8
+"""Free floor kept in front of a cabinet: Spot stands 1.0 m in front of a drawer and its body reaches
+0.6 m further back (views from 1.75-2.25 m need no more than some of their ring)."""
+CABINET_SIDE_CLEARANCE = 0.4  # ... and beside it, so Spot can stand square in front of its outer drawers
+DRAWER_ITEMS = (0, 2)  # other items put in drawers (besides a search target)
 
 
 class PlacementMode(enum.Enum):
@@ -156,6 +173,11 @@ def body_footprint(body: Body) -> Footprint:
     return Footprint(convex_hull_2d(vertices[:, :2]), z_range)
 
 
+def prism_centre(footprint: Footprint) -> np.ndarray:
+    """The middle (3,) of a footprint prism: its polygon's mean vertex at half its height."""
+    return np.array([*footprint.polygon.mean(axis=0), sum(footprint.z_range) / 2])
+
+
 def body_gap(a: Body, b: Body) -> float:
     """Distance between two bodies' footprint prisms: how placement measures 'within x m'."""
     return body_footprint(a).gap(body_footprint(b))
@@ -168,6 +190,7 @@ class SurfaceKind(enum.Enum):
 
     TABLE = "table"
     SHELF = "shelf"
+    CABINET = "cabinet top"
 
 
 @dataclass(frozen=True)
@@ -186,6 +209,12 @@ class Surface:
     def height(self) -> float:
         return float(self.pose[2, 3])
 
+    def depth_of(self, u: float, v: float) -> float:
+        """How far the point (u, v) of the surface frame lies in from its nearest open edge: the front
+        (-y) edge of a surface against a wall, any edge of a free-standing one."""
+        hx, hy = self.half_size
+        return float(v + hy) if self.against_wall else float(min(hx - abs(u), hy - abs(v)))
+
 
 @dataclass
 class RoomPlan:
@@ -193,6 +222,8 @@ class RoomPlan:
 
     size: tuple[float, float]  # floor x, y extent; the floor spans [0, x] x [0, y]
     shelf_clearance: float | None = None  # clear height one shelf level must have (under-board target)
+    cabinets: int = 0  # cabinets with drawers the cabinet builder adds
+    drawers: list[str] = field(default_factory=list)  # names of the drawers added, in order
     bodies: dict[str, Body] = field(default_factory=dict)
     surfaces: list[Surface] = field(default_factory=list)
     obstacles: list[np.ndarray] = field(default_factory=list)  # furniture floor footprints (map xy)
@@ -282,13 +313,13 @@ def _table(plan: RoomPlan, rng: np.random.Generator, label: str, size: tuple[flo
 
 def add_open_table(plan: RoomPlan, rng: np.random.Generator) -> None:
     """A free-standing table in the open, reachable from every side."""
-    size = (rng.uniform(1.0, 1.6), rng.uniform(0.7, 0.9))
+    size = (rng.uniform(1.0, 1.6), rng.uniform(0.6, 0.7))  # its middle is within TARGET_DEPTH of an edge
     _table(plan, rng, "table", size, plan.free_spot(rng, size[0] / 2, size[1] / 2), against_wall=False)
 
 
 def add_desk(plan: RoomPlan, rng: np.random.Generator) -> None:
     """A narrow table backed onto a wall."""
-    size = (rng.uniform(1.0, 1.6), rng.uniform(0.5, 0.6))
+    size = (rng.uniform(1.0, 1.6), rng.uniform(0.4, 0.45))  # a target near its back is within reach
     _table(plan, rng, "desk", size, plan.wall_spot(rng, size[0] / 2, size[1] / 2), against_wall=True)
 
 
@@ -340,8 +371,39 @@ def add_floor_clutter(plan: RoomPlan, rng: np.random.Generator) -> None:
             plan.add(Body(plan.name(label), label, Category.FURNITURE, parts, pose), rectangle(pose, *half))
 
 
-FURNITURE_BUILDERS: list[FurnitureBuilder] = [add_open_table, add_desk, add_shelf, add_floor_clutter]
-"""Run in order on every room; append a builder (e.g. a cabinet with drawers) to furnish rooms with it."""
+def add_cabinets(plan: RoomPlan, rng: np.random.Generator) -> None:
+    """``plan.cabinets`` cabinets or dressers backed onto walls, each keeping CABINET_FRONT_CLEARANCE of
+    free floor in front (CABINET_SIDE_CLEARANCE wider than it on both sides); none by default."""
+    for _ in range(plan.cabinets):
+        design = random_cabinet(rng)
+        half_x, half_y = design.half_footprint
+        reserve = np.array([[-half_x - CABINET_SIDE_CLEARANCE, -half_y - CABINET_FRONT_CLEARANCE + CORRIDOR, 0],
+                            [half_x + CABINET_SIDE_CLEARANCE, half_y, 0]])
+        for _ in range(10):
+            pose = plan.wall_spot(rng, half_x + CABINET_SIDE_CLEARANCE, half_y)
+            if pose is None:
+                break
+            centre = transform_points(pose, reserve.mean(axis=0, keepdims=True))[0]
+            kept = rectangle(planar_pose(*centre[:2], yaw_of(pose)), *(np.ptp(reserve[:, :2], axis=0) / 2))
+            if all(polygon_gap(kept, other) >= CORRIDOR for other in plan.obstacles):
+                break
+        else:
+            pose = None
+        if pose is None:
+            raise LayoutError(f"no wall space left for a {design.label} with room in front of it")
+        carcass, drawers = build_cabinet(design, pose, plan.name(design.label),
+                                         [plan.name("drawer") for _ in design.slots()])
+        top = Surface(carcass.name, pose @ make_pose(None, (0, -design.overhang / 2, design.height)),
+                      (half_x - 0.02, half_y + design.overhang / 2 - 0.02), np.inf, SurfaceKind.CABINET, True)
+        plan.add(carcass, kept, [top])  # the footprint it blocks is the corridor it keeps
+        for drawer in drawers:
+            plan.add(drawer)
+            plan.drawers.append(drawer.name)
+
+
+FURNITURE_BUILDERS: list[FurnitureBuilder] = [add_cabinets, add_open_table, add_desk, add_shelf, add_floor_clutter]
+"""Run in order on every room; append a builder to furnish rooms with it. Cabinets come first: they need
+the most free floor."""
 
 
 def _structure(plan: RoomPlan, rng: np.random.Generator) -> None:
@@ -412,9 +474,10 @@ class _Placer:
     def _footprint(shape: _Shape, pose: np.ndarray) -> Footprint:
         return Footprint(_transform_xy(pose, shape.hull), (float(pose[2, 3]), float(pose[2, 3]) + shape.height))
 
-    def try_on(self, shape: _Shape, surface: Surface, where: str) -> np.ndarray | None:
-        """A free pose on ``surface``: ``where`` is "anywhere", "centre", "back" (against its +y edge)
-        or "front" (its -y edge); None when the tries fail."""
+    def try_on(self, shape: _Shape, surface: Surface, where: str, depth: float = np.inf) -> np.ndarray | None:
+        """A free pose on ``surface``: ``where`` is "anywhere", "centre", "back" (against its +y edge,
+        or as far back as ``depth`` allows) or "front" (its -y edge), with the centre at most ``depth``
+        in from an open edge of the surface; None when the tries fail."""
         if shape.height + 0.02 > surface.headroom:
             return None
         hx, hy = surface.half_size
@@ -428,10 +491,11 @@ class _Placer:
             if where == "centre":
                 u, v = self.rng.uniform(-0.1, 0.1, 2) * (hx, hy)
             elif where == "back":
-                v = high[1] - self.rng.uniform(0.0, min(0.05, high[1] - low[1]))
+                back = min(high[1], depth - hy)
+                v = back - self.rng.uniform(0.0, min(0.02, max(back - low[1], 0.0)))
             elif where == "front":
                 v = low[1] + self.rng.uniform(0.0, min(0.04, high[1] - low[1]))
-            if not (low[0] <= u <= high[0] and low[1] <= v <= high[1]):
+            if not (low[0] <= u <= high[0] and low[1] <= v <= high[1]) or surface.depth_of(u, v) > depth:
                 continue
             pose = surface.pose @ planar_pose(u, v, yaw)
             if self.fits(self._footprint(shape, pose)):
@@ -508,7 +572,7 @@ def _place_target(placer: _Placer, shape: _Shape, mode: PlacementMode) -> tuple[
     else:
         options = [(s, "anywhere") for s in tables]
     for surface, where in [options[i] for i in rng.permutation(len(options))]:
-        pose = placer.try_on(shape, surface, where)
+        pose = placer.try_on(shape, surface, where, TARGET_DEPTH)
         if pose is not None:
             return placer.put(shape, surface, pose), surface
     if mode is PlacementMode.LOW:
@@ -530,7 +594,14 @@ def _place_distractors(placer: _Placer, target: Body, surface: Surface | None, k
                 raise LayoutError(f"no room beside the {target.label} for a {shape.kind.label}")
             placer.put(shape, surface, pose)
             shapes.remove(shape)
-    surfaces = plan.surfaces
+    _scatter(placer, shapes)
+    if len(placer.footprints) - 1 < DISTRACTORS[0]:
+        raise LayoutError("too few distractors fit")
+
+
+def _scatter(placer: _Placer, shapes: list[_Shape]) -> None:
+    """Put each shape somewhere free on a surface drawn by area (six tries); those that fit nowhere stay out."""
+    surfaces, rng = placer.plan.surfaces, placer.rng
     areas = np.array([4 * s.half_size[0] * s.half_size[1] for s in surfaces])
     for shape in shapes:
         for index in rng.choice(len(surfaces), size=6, p=areas / areas.sum()):
@@ -538,39 +609,78 @@ def _place_distractors(placer: _Placer, target: Body, surface: Surface | None, k
             if pose is not None:
                 placer.put(shape, surfaces[index], pose)
                 break
-    if len(placer.footprints) - 1 < DISTRACTORS[0]:
-        raise LayoutError("too few distractors fit")
+
+
+def _put_in_drawer(plan: RoomPlan, rng: np.random.Generator, kind: ObjectKind, drawers: list[str]) -> Body | None:
+    """An object of ``kind`` resting in the first of ``drawers`` (tried in order) it fits in, a child of
+    that drawer; None when it fits in none."""
+    shape = _Shape.build(kind, rng)
+    for name in drawers:
+        fit = fit_in_drawer(plan.bodies[name], shape.parts, rng)
+        if fit is not None:
+            body = make_object(kind, plan.name(kind.label), fit[0], rng, parts=fit[1])
+            body.parent = name
+            body.properties["placement_mode"] = "in drawer"
+            plan.add(body)
+            return body
+    return None
+
+
+def _fill_drawers(plan: RoomPlan, rng: np.random.Generator, used: set[str],
+                  target: ObjectKind | None = None) -> Body | None:
+    """Put the search ``target`` (if any) in a random drawer, and 0-2 items of kinds not ``used`` in the
+    room in other drawers, one a drawer; return the target's body. Draws nothing in a room without drawers."""
+    if not plan.drawers:
+        return None
+    free = [plan.drawers[i] for i in rng.permutation(len(plan.drawers))]
+    found = None
+    if target is not None:
+        found = _put_in_drawer(plan, rng, target, free)
+        if found is None:
+            raise LayoutError(f"no drawer fits a {target.label}")
+        free.remove(found.parent)
+    others = [k for k in OBJECT_KINDS.values() if k.label not in used and k is not target]
+    count = min(int(rng.integers(DRAWER_ITEMS[0], DRAWER_ITEMS[1] + 1)), len(others))
+    for kind in [others[i] for i in rng.permutation(len(others))[:count]]:
+        item = _put_in_drawer(plan, rng, kind, free)  # an item no free drawer fits is left out
+        if item is not None:
+            free.remove(item.parent)
+    return found
 
 
 # --- the robot's floor space --------------------------------------------------------------------
 
-def _low_obstacles(world: World) -> list[np.ndarray]:
-    """Floor footprints of every non-structure part that reaches below Spot's back."""
+def _low_obstacles(world: World, top: float) -> list[np.ndarray]:
+    """Floor footprints of every non-structure part that reaches below ``top`` (metres)."""
     obstacles = []
     for body in world.bodies.values():
         if body.category is Category.STRUCTURE:
             continue
         for part in body.parts:
             vertices = _vertices([part], body.pose)
-            if vertices[:, 2].min() < SPOT_TOP:
+            if vertices[:, 2].min() < top:
                 obstacles.append(convex_hull_2d(vertices[:, :2]))
     return obstacles
 
 
 def spot_stances(world: World, point: Sequence[float], radii: Sequence[float] = STANCE_RADII,
-                 directions: int = 16, clearance: float = 0.03) -> list[np.ndarray]:
+                 directions: int = 24, clearance: float = STANCE_CLEARANCE,
+                 reach: float = STANCE_REACH) -> list[np.ndarray]:
     """Body poses facing ``point`` at ``radii`` from it where Spot's footprint (plus ``clearance``)
-    stays inside the room and clear of every part that reaches below its back."""
+    stays inside the room and clear of every part reaching below STANCE_BAND_TOP (so not under a
+    table top), and its shoulder is within ``reach`` of the point: stances the body planner accepts."""
     point = np.asarray(point, dtype=float)
     half = np.array([SPOT.body_length / 2 + clearance, SPOT.body_width / 2 + clearance])
     low, high = world.bounds[0, :2], world.bounds[1, :2]
-    obstacles = [(polygon, polygon.mean(axis=0)) for polygon in _low_obstacles(world)]
+    obstacles = [(polygon, polygon.mean(axis=0)) for polygon in _low_obstacles(world, STANCE_BAND_TOP)]
     spot_radius = float(np.linalg.norm(half))
     stances = []
     for radius in radii:
         for angle in np.linspace(-np.pi, np.pi, directions, endpoint=False):
             xy = point[:2] + radius * np.array([np.cos(angle), np.sin(angle)])
             pose = planar_pose(xy[0], xy[1], angle + np.pi, SPOT.body_height)
+            if np.linalg.norm(transform_points(pose, [SPOT.shoulder])[0] - point) > reach:
+                continue
             footprint = rectangle(pose, *half)
             if np.any(footprint < low) or np.any(footprint > high):
                 continue
@@ -628,41 +738,99 @@ def _resolve(seed: int, target_label: str | None, object_difficulty: Difficulty 
     return kind, placement or list(Difficulty)[int(rng.integers(3))]
 
 
+def _search_kind(label: str) -> ObjectKind:
+    if not isinstance(label, str):
+        raise ValueError(f"search_target must be an object kind label (a string), got {label!r}")
+    label = " ".join(label.lower().split())
+    if label not in OBJECT_KINDS:
+        raise ValueError(f"unknown search_target {label!r}; known labels: {sorted(OBJECT_KINDS)}")
+    return OBJECT_KINDS[label]
+
+
+def _cabinet_count(seed: int, cabinets: int | None, search: bool) -> int:
+    """How many cabinets: as asked, else 1-2 (drawn from the seed) for a search room and none for a fetch room."""
+    if cabinets is None:
+        return 1 + int(np.random.default_rng([seed, 2]).integers(MAX_CABINETS)) if search else 0
+    if isinstance(cabinets, bool) or not isinstance(cabinets, (int, np.integer)) or not 0 <= cabinets <= MAX_CABINETS:
+        raise ValueError(f"cabinets must be an integer in 0..{MAX_CABINETS} or None, got {cabinets!r}")
+    if search and cabinets == 0:
+        raise ValueError("a search room needs at least one cabinet to hide its search_target in; got cabinets=0")
+    return int(cabinets)
+
+
 def generate_room(
     seed: int,
     *,
     target_label: str | None = None,
     object_difficulty: Difficulty | str | None = None,
     placement: Difficulty | str | None = None,
+    search_target: str | None = None,
+    cabinets: int | None = None,
 ) -> World:
     """A furnished room with a target object of the asked kind / difficulty at the asked placement
-    difficulty (each drawn from ``seed`` when not given), distractors, and a free start pose."""
+    difficulty (each drawn from ``seed`` when not given), distractors, and a free start pose.
+
+    With ``search_target`` (an object kind label) it is a search room instead: 1-2 cabinets (or
+    ``cabinets``), the target inside one closed drawer, 0-2 other items in other drawers, distractors on
+    the furniture. ``cabinets`` alone adds that many cabinets (with 0-2 items in drawers) to a fetch room.
+    """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     seed = int(seed)
-    kind, placement = _resolve(seed, target_label, _difficulty(object_difficulty, "object_difficulty"),
-                               _difficulty(placement, "placement"))
+    if search_target is not None:
+        if (target_label, object_difficulty, placement) != (None, None, None):
+            raise ValueError("a search room's target is its search_target: target_label, object_difficulty and "
+                             "placement are for fetch rooms and cannot be given with it")
+        kind = _search_kind(search_target)
+        count = _cabinet_count(seed, cabinets, search=True)
+        recipe = {"seed": seed, "search_target": kind.label, "cabinets": count}
+        build, what = (lambda rng: _build_search(rng, seed, kind, count)), f"a {kind.label} in a drawer"
+    else:
+        kind, placement = _resolve(seed, target_label, _difficulty(object_difficulty, "object_difficulty"),
+                                   _difficulty(placement, "placement"))
+        count = _cabinet_count(seed, cabinets, search=False)
+        recipe = {"seed": seed, "target_label": kind.label, "object_difficulty": kind.difficulty.value,
+                  "placement": placement.value} | ({"cabinets": count} if count else {})
+        build, what = (lambda rng: _build(rng, seed, kind, placement, count)), \
+            f"a {kind.label} at {placement.value} placement"
     rng = np.random.default_rng([seed, 1])
     for _ in range(_ATTEMPTS):
         try:
-            world = _build(rng, seed, kind, placement)
+            world = build(rng)
         except LayoutError:
             continue
-        world.recipe = {"seed": seed, "target_label": kind.label, "object_difficulty": kind.difficulty.value,
-                        "placement": placement.value}
+        world.recipe = recipe
         return world
-    raise RuntimeError(f"could not lay out room {seed} with a {kind.label} at {placement.value} placement")
+    raise RuntimeError(f"could not lay out room {seed} with {what}")
 
 
-def _build(rng: np.random.Generator, seed: int, kind: ObjectKind, placement: Difficulty) -> World:
-    mode = MODES[placement][int(rng.integers(len(MODES[placement])))]
-    target_shape = _Shape.build(kind, rng)
-    plan = RoomPlan(size=tuple(float(s) for s in rng.uniform(*ROOM_SIZE, size=2)))
-    if mode is PlacementMode.UNDER_BOARD:
-        plan.shelf_clearance = target_shape.height + rng.uniform(SHELF_GAP[0] + 0.01, SHELF_GAP[1] - 0.01)
+def _furnished(rng: np.random.Generator, size: tuple[float, float], cabinets: int,
+               shelf_clearance: float | None = None) -> RoomPlan:
+    plan = RoomPlan(size=size, shelf_clearance=shelf_clearance, cabinets=cabinets)
     _structure(plan, rng)
     for builder in FURNITURE_BUILDERS:
         builder(plan, rng)
+    return plan
+
+
+def _world(plan: RoomPlan, seed: int, target: Body) -> World:
+    width, depth = plan.size
+    return World(bodies=plan.bodies, bounds=np.array([[0.0, 0.0, 0.0], [width, depth, WALL_HEIGHT]]),
+                 start_pose=np.eye(4), seed=seed, target=target.name)
+
+
+def _used_kinds(plan: RoomPlan) -> set[str]:
+    return {body.label for body in plan.bodies.values() if body.category is Category.OBJECT}
+
+
+def _build(rng: np.random.Generator, seed: int, kind: ObjectKind, placement: Difficulty, cabinets: int = 0) -> World:
+    mode = MODES[placement][int(rng.integers(len(MODES[placement])))]
+    target_shape = _Shape.build(kind, rng)
+    size = tuple(float(s) for s in rng.uniform(*ROOM_SIZE, size=2))
+    clearance = None
+    if mode is PlacementMode.UNDER_BOARD:
+        clearance = target_shape.height + rng.uniform(SHELF_GAP[0] + 0.01, SHELF_GAP[1] - 0.01)
+    plan = _furnished(rng, size, cabinets, clearance)
     placer = _Placer(plan, rng)
     target, surface = _place_target(placer, target_shape, mode)
     target.placement_difficulty = placement
@@ -671,11 +839,21 @@ def _build(rng: np.random.Generator, seed: int, kind: ObjectKind, placement: Dif
     others = [k for k in OBJECT_KINDS.values() if k is not kind]
     count = int(rng.integers(DISTRACTORS[0], min(DISTRACTORS[1], len(others)) + 1))
     _place_distractors(placer, target, surface, [others[i] for i in rng.permutation(len(others))[:count]], mode)
-    width, depth = plan.size
-    world = World(bodies=plan.bodies, bounds=np.array([[0.0, 0.0, 0.0], [width, depth, WALL_HEIGHT]]),
-                  start_pose=np.eye(4), seed=seed, target=target.name)
-    if not spot_stances(world, target.pose[:3, 3]):
+    _fill_drawers(plan, rng, _used_kinds(plan))
+    world = _world(plan, seed, target)
+    if not spot_stances(world, prism_centre(body_footprint(target))):
         raise LayoutError(f"Spot cannot stand within reach of the {target.label}")
+    world.start_pose = _start_pose(world, rng)
+    return world
+
+
+def _build_search(rng: np.random.Generator, seed: int, kind: ObjectKind, cabinets: int) -> World:
+    plan = _furnished(rng, tuple(float(s) for s in rng.uniform(*ROOM_SIZE, size=2)), cabinets)
+    target = _fill_drawers(plan, rng, set(), target=kind)
+    others = [k for k in OBJECT_KINDS.values() if k.label not in _used_kinds(plan)]
+    count = int(rng.integers(DISTRACTORS[0], min(DISTRACTORS[1], len(others)) + 1))
+    _scatter(_Placer(plan, rng), [_Shape.build(others[i], rng) for i in rng.permutation(len(others))[:count]])
+    world = _world(plan, seed, target)
     world.start_pose = _start_pose(world, rng)
     return world
 

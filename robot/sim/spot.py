@@ -40,7 +40,7 @@ from robot.sim.motions import (
     WalkMotion,
     segment_times,
 )
-from robot.sim.render import HandCameraRenderer, hand_camera_pose
+from robot.sim.render import CaptureTruth, HandCameraRenderer, hand_camera_pose
 from robot.sim.spot_model import STOWED_HAND_IN_BODY, reach_error
 from robot.sim.spot_physics import SpotPhysics
 from robot.sim.world_model import World
@@ -276,6 +276,11 @@ class SimSpot:
     def true_hand_pose(self) -> np.ndarray:
         """The hand's pose in the true world (ground truth)."""
         return self._physics.hand_pose.copy()
+
+    def true_last_capture(self) -> CaptureTruth | None:
+        """Which body each pixel of the latest :meth:`capture_hand` shows (ground truth: for scoring and
+        the simulator's detectors, never for perception), or None before the first capture."""
+        return self._renderer.last_truth
 
     def holding_body(self) -> str | None:
         """Name of the body the fingers grip (ground truth), or None."""

@@ -4,7 +4,6 @@ from dataclasses import replace
 
 import numpy as np
 import py_trees
-from py_trees.common import Status
 
 from behaviours.skill import Skill, SkillFailure
 from tests.fakes import FakeRobot, resources_for

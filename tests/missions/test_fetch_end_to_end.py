@@ -10,7 +10,6 @@ from missions.cli import main
 from missions.runner import RunOptions, run_mission
 from missions.simulation import simulated_site
 from perception.text_encoder import MiniLMEncoder
-from robot.interface import CommandStatus
 from robot.sim.world_model import Difficulty
 from tests.recordings import Recording
 

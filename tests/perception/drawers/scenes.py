@@ -38,10 +38,12 @@ class Scene:
     handle_centres: list[np.ndarray] = field(default_factory=list)
 
 
-def _bar(scene: Scene, x: float, z: float, length: float = 0.24, thickness: float = 0.012, proud: float = 0.03) -> None:
+def _bar(scene: Scene, x: float, z: float, length: float = 0.24, thickness: float = 0.012,
+         proud: float = 0.03) -> None:
     """A bar handle on two posts whose front face stands ``proud`` metres in front of the drawer front."""
     face_y = FRONT_Y - proud
-    lo, hi = np.array([x - length / 2, face_y, z - thickness / 2]), np.array([x + length / 2, face_y + 0.012, z + thickness / 2])
+    lo = np.array([x - length / 2, face_y, z - thickness / 2])
+    hi = np.array([x + length / 2, face_y + 0.012, z + thickness / 2])
     scene.cuboids.append(Cuboid(tuple(lo), tuple(hi), (40, 40, 40)))
     for post_x in (x - length / 2 + 0.01, x + length / 2 - 0.02):
         scene.cuboids.append(Cuboid((post_x, hi[1], lo[2]), (post_x + 0.01, FRONT_Y, hi[2]), (40, 40, 40)))
@@ -51,24 +53,25 @@ def _bar(scene: Scene, x: float, z: float, length: float = 0.24, thickness: floa
 
 def _knob(scene: Scene, x: float, z: float, size: float = 0.03, proud: float = 0.025) -> None:
     """A square knob ``size`` wide standing ``proud`` metres in front of the drawer front."""
-    lo, hi = np.array([x - size / 2, FRONT_Y - proud, z - size / 2]), np.array([x + size / 2, FRONT_Y, z + size / 2])
+    lo = np.array([x - size / 2, FRONT_Y - proud, z - size / 2])
+    hi = np.array([x + size / 2, FRONT_Y, z + size / 2])
     scene.cuboids.append(Cuboid(tuple(lo), tuple(hi), (150, 120, 40)))
     scene.handles.append((lo, hi))
     scene.handle_centres.append(np.array([x, FRONT_Y - proud, z]))
 
 
-def cabinet(handles=("bar", "bar", "knob"), *, cup_drawer: int | None = None, x_offset: float = 0.0) -> Scene:
+def cabinet(handles=("bar", "bar", "knob"), *, cup_drawer: int | None = None) -> Scene:
     """A 0.84 x 0.96 m cabinet with three 0.8 m wide drawers (1 cm gaps) in front of a wall on a floor;
-    drawer i (from the bottom) has the handle ``handles[i]`` ("bar", "knob" or "none"); ``cup_drawer`` gets a 12 x 4 cm, 1.8 cm
-    deep recessed cup handle instead."""
+    drawer i (from the bottom) has the handle ``handles[i]`` ("bar", "knob" or "none"); ``cup_drawer``
+    gets a 12 x 4 cm, 1.8 cm deep recessed cup handle instead."""
     scene = Scene(cuboids=[
         Cuboid((-3.0, -3.0, -0.02), (3.0, 1.0, 0.0), (120, 110, 100)),  # floor
         Cuboid((-3.0, 0.6, 0.0), (3.0, 0.62, 2.5), (230, 230, 220)),  # wall
-        Cuboid((x_offset - 0.42, 0.0, 0.02), (x_offset + 0.42, 0.55, 0.98), (180, 150, 110)),  # carcass
+        Cuboid((-0.42, 0.0, 0.02), (0.42, 0.55, 0.98), (180, 150, 110)),  # carcass
     ])
     rows = [(0.04, 0.33), (0.34, 0.63), (0.64, 0.96)]
     for index, ((z0, z1), kind) in enumerate(zip(rows, handles)):
-        x0, x1, zc, x = x_offset - 0.4, x_offset + 0.4, 0.5 * (z0 + z1), x_offset
+        x0, x1, zc, x = -0.4, 0.4, 0.5 * (z0 + z1), 0.0
         scene.fronts.append((np.array([x0, FRONT_Y, z0]), np.array([x1, FRONT_Y, z1])))
         if index == cup_drawer:
             hx, hz, deep = 0.06, 0.02, 0.018  # half sizes of the cup opening, its depth
@@ -149,7 +152,8 @@ def render_plane(normal, point, pose: np.ndarray, *, noise: float = 0.0, outlier
     return RgbdCapture(np.zeros((k.height, k.width, 3), np.uint8), depth.astype(np.float32), k, pose, 0.0, True)
 
 
-def image_box(corners: tuple[np.ndarray, np.ndarray], pose: np.ndarray, intrinsics: CameraIntrinsics = INTRINSICS) -> np.ndarray:
+def image_box(corners: tuple[np.ndarray, np.ndarray], pose: np.ndarray,
+              intrinsics: CameraIntrinsics = INTRINSICS) -> np.ndarray:
     """Pixel box (x0, y0, x1, y1) around the projection of the axis-aligned box ``corners`` (pixel centres
     at integer coordinates, so the box edges lie half a pixel out)."""
     lo, hi = corners

@@ -37,7 +37,8 @@ def test_axes_are_flipped_to_agree_before_averaging():
     axes = [(tilt, -1.0, 0.0), (-tilt, -1.0, 0.0), (-tilt, 1.0, 0.0)]  # the last points into the cabinet
     fused = fuse_detections([estimate((0.0, 0.0, 0.5), axis=a, confidence=c) for a, c in zip(axes, (0.9, 0.5, 0.5))])
     assert len(fused) == 1
-    expected = unit(0.9 * unit(np.array(axes[0])) + unit(np.array(axes[1])) * 0.5 + unit(np.array([tilt, -1.0, 0.0])) * 0.5)
+    flipped = [unit(np.array(axes[0])), unit(np.array(axes[1])), -unit(np.array(axes[2]))]
+    expected = unit(0.9 * flipped[0] + 0.5 * flipped[1] + 0.5 * flipped[2])
     np.testing.assert_allclose(fused[0].axis, expected, atol=1e-9)
     assert fused[0].axis[1] < -0.99
 
