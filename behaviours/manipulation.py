@@ -5,14 +5,16 @@ from __future__ import annotations
 import numpy as np
 
 from behaviours import keys
-from behaviours.skill import Skill, SkillFailure
-from perception.geometry import frame_from_x_axis, make_pose, transform_points
-from perception.grasps import APPROACH_DISTANCE
+from behaviours.skill import CommandFailed, Compute, Skill, SkillFailure
+from perception.geometry import depth_to_points, frame_from_x_axis, make_pose, transform_points
+from perception.grasps import APPROACH_DISTANCE, register_view
+from perception.viewpoints import ViewpointError, hand_look_at
 from robot.interface import GRIPPER_MAX_OPENING, SPOT
 
 PREGRASP_BACKOFF = 0.12  # metres behind the grasp along its approach direction
 APPROACH_START = APPROACH_DISTANCE  # where the straight-in approach starts, and where a failed grasp backs off to
-LIFT_HEIGHT = 0.15
+LOOK_HEIGHT, LOOK_EXTENSION = 0.45, 0.25  # hand camera above the body origin, ahead of the shoulder (m)
+MIN_AGREEMENT = 0.6  # of the hand camera's points near the object that must lie on the scan once shifted
 
 
 def offset_along_approach(pose: np.ndarray, distance: float) -> np.ndarray:
@@ -20,20 +22,41 @@ def offset_along_approach(pose: np.ndarray, distance: float) -> np.ndarray:
     return pose @ make_pose(translation=(distance, 0.0, 0.0))
 
 
-class GraspObject(Skill):
-    """Approach the chosen grasp, close, and check the gripper holds the object; then lift it.
+def _view_offset(scan_points: np.ndarray, capture, centre: np.ndarray):
+    """Register the hand camera's points (map frame) with the scan around ``centre``."""
+    points, _ = depth_to_points(capture.intrinsics, capture.depth)
+    return register_view(scan_points, transform_points(capture.camera_pose, points), centre)
 
-    When the gripper closes on nothing or the object drops while lifting, the object has moved:
-    the leaf flags the target as lost so the tree localises it again.
+
+def _from_scan(target, scan) -> bool:
+    """Whether the target's points are the scan's own (not a live observation made since)."""
+    indices = getattr(target, "point_indices", None)
+    return (indices is not None and len(indices) == len(target.points)
+            and np.array_equal(scan.points[indices], target.points))
+
+
+class GraspObject(Skill):
+    """Look at the object, shift the chosen grasp by how far off the hand camera sees the scan there,
+    approach straight in along the grasp's axis, close and check the gripper holds the object; then
+    take it out the way the hand came in (straight up for a grasp from above).
+
+    The look corrects the robot's localisation error near the object (the scan-frame grasp would
+    miss by that much); it is skipped when the target was observed live, and when no view agrees
+    with the scan. When the gripper closes on nothing or the object drops while lifting, the object
+    has moved: the leaf flags the target as lost so the tree localises it again.
     """
 
-    def __init__(self, name: str = "grasp", *, choice_key: str = keys.CHOICE,
-                 lost_key: str = keys.TARGET_LOST):
-        super().__init__(name, reads={"choice": choice_key}, writes={"lost": lost_key})
+    def __init__(self, name: str = "grasp", *, choice_key: str = keys.CHOICE, target_key: str = keys.TARGET,
+                 scan_key: str = keys.SCAN, lost_key: str = keys.TARGET_LOST):
+        super().__init__(name, reads={"choice": choice_key, "target": target_key, "scan": scan_key,
+                                      "was_lost": lost_key}, writes={"lost": lost_key})
 
     def steps(self):
         choice = self.require("choice")
-        grasp = choice.grasp_pose
+        if self.read("was_lost", False):
+            raise SkillFailure("the object moved since it was localised: its grasps are stale")
+        offset = yield from self._seen_offset(self.read("target"), self.read("scan"))
+        grasp = make_pose(translation=offset) @ choice.grasp_pose
         retreat = offset_along_approach(grasp, -APPROACH_START)
         yield self.robot.set_gripper(min(GRIPPER_MAX_OPENING, choice.grasp_width))
         try:
@@ -42,17 +65,47 @@ class GraspObject(Skill):
             if not self.robot.state().holding:
                 self.write("lost", True)
                 raise SkillFailure("the gripper closed on nothing: the object is not where expected")
-        except SkillFailure:  # back off before the next attempt, so the arm does not sweep the scene
-            yield self.robot.set_gripper(GRIPPER_MAX_OPENING)
+        except SkillFailure:  # back off the way the hand came in, open only as wide as it came in
+            yield self.robot.set_gripper(min(GRIPPER_MAX_OPENING, choice.grasp_width))
             yield self.robot.move_hand([retreat])
             raise
-        lift = grasp.copy()
-        lift[2, 3] += LIFT_HEIGHT
-        yield self.robot.move_hand([lift])
+        try:  # out the way the hand came in (lifting a side grasp could hit a board above it)
+            yield self.robot.move_hand([retreat])
+        except CommandFailed:
+            self.write("lost", True)  # the object may have been pushed on the way out
+            raise
         if not self.robot.state().holding:
             self.write("lost", True)
-            raise SkillFailure("the object slipped out of the gripper while lifting")
-        self.feedback_message = f"holding the object (grasp {choice.grasp_index})"
+            raise SkillFailure("the object slipped out of the gripper while lifting it out")
+        shift = f", shifted {100 * np.linalg.norm(offset):.1f} cm to where it was seen" if offset.any() else ""
+        self.feedback_message = f"holding the object (grasp {choice.grasp_index}{shift})"
+
+    def _seen_offset(self, target, scan):
+        """How far from its scan position the hand camera sees the object's neighbourhood (zero when
+        there is nothing to compare or no view agrees with the scan)."""
+        none = np.zeros(3)
+        if target is None or scan is None or not _from_scan(target, scan):
+            return none
+        try:
+            look = hand_look_at(self.robot.state().body_pose, target.centroid, hand_height=LOOK_HEIGHT,
+                                extension=LOOK_EXTENSION)
+        except ViewpointError:
+            return none
+        capture = None
+        try:
+            yield self.robot.move_hand([look])
+            capture = self.robot.capture_hand()
+        except CommandFailed:
+            pass
+        yield self.robot.stow_arm()  # the approach starts from the stowed arm, as the plan assumed
+        if capture is None:
+            return none
+        self.recorder.camera("world/hand_camera", capture.intrinsics, capture.camera_pose)
+        self.recorder.depth("world/hand_camera/depth", capture.depth)
+        registration = yield Compute(_view_offset, (scan.points, capture, target.centroid))
+        if registration is None or registration.agreement < MIN_AGREEMENT:
+            return none
+        return registration.offset
 
 
 class Carry(Skill):

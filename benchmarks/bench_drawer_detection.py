@@ -2,10 +2,11 @@
 
 Renders cabinets (three drawers, bar / knob / cup handles) from random viewpoints with the test suite's
 numpy ray caster (tests/perception/drawers/scenes.py), then times and scores the geometric detector,
-Hungarian matching, the RANSAC pull axis and fusion, and times YOLO inference with a yolov8n-sized
-DoorDetect model of random weights (speed only: no trained weights exist here).
+Hungarian matching, the RANSAC pull axis and fusion; scores the detector and the per-view pipeline on
+the simulator's renders of random cabinets; and times YOLO inference with a yolov8n-sized DoorDetect
+model of random weights (speed only: no trained weights exist here).
 
-    cd /work/main && .venv/bin/python benchmarks/bench_drawer_detection.py [--views 40] [--no-yolo]
+    cd /work/main && .venv/bin/python benchmarks/bench_drawer_detection.py [--views 40] [--sim-cabinets 12] [--no-yolo]
 """
 
 from __future__ import annotations
@@ -119,6 +120,63 @@ def bench_geometric(views: int, seed: int, noise: float) -> None:
               f"axis error {error:.2f} deg, front {drawer.width:.2f} x {drawer.height:.2f} m")
 
 
+def bench_simulator(cabinets: int, seed: int) -> None:
+    """The geometric detector and the per-view pipeline on the simulator's hand-camera renders (ray-cast
+    open3d meshes, time-of-flight noise of 2 mm + 5 mm per metre, 2 % dropouts, Lambertian shading) of
+    random cabinets and dressers (tests/sim/cabinet_worlds.py), scored against the drawers' true handles."""
+    from perception.drawers.view import drawers_in_view
+    from perception.geometry import HAND_TO_OPTICAL, look_at_pose
+    from robot.interface import RgbdCapture
+    from robot.sim.body_meshes import BodyMeshes
+    from robot.sim.cabinets import drawer_ground_truth
+    from robot.sim.raycast import WorldRaycaster
+    from robot.sim.render import HAND_CAMERA, HandCameraRenderer
+    from tests.sim.cabinet_worlds import cabinet_world, design
+
+    rng = np.random.default_rng(seed)
+    detector = GeometricDrawerDetector()
+    found = total = false = 0
+    times, cpu_times, position_errors, axis_errors = [], [], [], []
+    for cabinet_seed in range(cabinets):
+        world = cabinet_world(design(seed=cabinet_seed, rows=None))
+        truths = drawer_ground_truth(world)
+        renderer = HandCameraRenderer(WorldRaycaster(BodyMeshes(world)))
+        centre = np.mean([t.handle for t in truths], axis=0)
+        out, side = truths[0].axis, np.cross([0.0, 0.0, 1.0], truths[0].axis)
+        for _ in range(3):
+            distance, azimuth = rng.uniform(1.0, 1.8), np.radians(rng.uniform(-30, 30))
+            eye = centre + distance * (np.cos(azimuth) * out + np.sin(azimuth) * side)
+            eye[2] = rng.uniform(0.8, 1.4)
+            pose = look_at_pose(eye, centre) @ HAND_TO_OPTICAL
+            color, depth = renderer.render(pose, rng)
+            capture = RgbdCapture(color, depth, HAND_CAMERA, pose, 0.0, True)
+            start, cpu_start = time.perf_counter(), time.process_time()
+            detections = detector.detect(capture)
+            times.append(time.perf_counter() - start)
+            cpu_times.append(time.process_time() - cpu_start)
+            estimates = drawers_in_view(capture, detections).estimates
+            hit = set()
+            for truth in truths:
+                gaps = [np.linalg.norm(e.handle_position - truth.handle) for e in estimates]
+                total += 1
+                if gaps and min(gaps) < 0.05:
+                    best = int(np.argmin(gaps))
+                    hit.add(best)
+                    found += 1
+                    position_errors.append(gaps[best])
+                    axis_errors.append(np.degrees(np.arccos(np.clip(estimates[best].axis @ truth.axis, -1, 1))))
+            false += len(estimates) - len(hit)
+    print(f"simulator renders, {cabinets} random cabinets x 3 views at 1.0-1.8 m, +-30 degrees:")
+    print(f"  drawers estimated within 5 cm of their true handle: {found} / {total} ({found / total:.3f}); "
+          f"estimates near no drawer: {false}")
+    print(f"  handle error (visible surface vs true grasp centre): median {1000 * np.median(position_errors):.1f} mm, "
+          f"p90 {1000 * np.percentile(position_errors, 90):.1f} mm")
+    print(f"  pull axis error: median {np.median(axis_errors):.2f} deg, p90 {np.percentile(axis_errors, 90):.2f} deg, "
+          f"max {np.max(axis_errors):.2f} deg")
+    print(f"  detect wall time: median {1000 * np.median(times):.0f} ms, max {1000 * np.max(times):.0f} ms; "
+          f"CPU time median {1000 * np.median(cpu_times):.0f} ms, max {1000 * np.max(cpu_times):.0f} ms")
+
+
 def bench_yolo(repeats: int) -> None:
     from ultralytics import YOLO
 
@@ -149,8 +207,11 @@ def main() -> None:
     parser.add_argument("--noise", type=float, default=0.003, help="depth noise (m) of the noisy half of the views")
     parser.add_argument("--yolo-repeats", type=int, default=10)
     parser.add_argument("--no-yolo", action="store_true")
+    parser.add_argument("--sim-cabinets", type=int, default=12, help="random simulator cabinets (0: skip)")
     args = parser.parse_args()
     bench_geometric(args.views, args.seed, args.noise)
+    if args.sim_cabinets:
+        bench_simulator(args.sim_cabinets, args.seed)
     if not args.no_yolo:
         bench_yolo(args.yolo_repeats)
 

@@ -8,7 +8,7 @@ the target's scan points from the scan's ground truth (a diagnostic may; the mis
 runs the :class:`AntipodalSampler` on them with the whole scan as the scene, and executes each
 grasp in the simulator's physics at the true object, the way ``GraspObject`` does: open to the
 grasp's width, move straight in from 0.3 m back along the approach (gripper collision-checked
-every 5 mm), close (antipodal contacts inside the friction cone), lift 0.15 m. It prints, per kind
+every 5 mm), close (antipodal contacts inside the friction cone), take it out the way the hand came in. It prints, per kind
 and placement: grasps returned, how many the planner may use (approach at most 0.3 up), how many
 the simulator accepts, how many still hold with the hand shifted by ``--offset`` in the four
 horizontal directions (the robot's localisation error), the mean slip chance, and why the rest fail.
@@ -28,7 +28,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from behaviours.manipulation import APPROACH_START, LIFT_HEIGHT  # noqa: E402
+from behaviours.manipulation import APPROACH_START  # noqa: E402
 from missions.simulation import simulated_site  # noqa: E402
 from perception.antipodal import AntipodalSampler  # noqa: E402
 from perception.geometry import make_pose  # noqa: E402
@@ -40,6 +40,7 @@ from robot.sim.grasp_physics import close_gripper, slip_probability  # noqa: E40
 from robot.sim.motions import HAND_ANGLE_STEP, HAND_STEP, sweep  # noqa: E402
 from robot.sim.objects import OBJECT_KINDS  # noqa: E402
 from robot.sim.raycast import WorldRaycaster  # noqa: E402
+from robot.sim.rooms import generate_room  # noqa: E402
 from robot.sim.spot_model import GRIPPER  # noqa: E402
 from robot.sim.world_model import Difficulty  # noqa: E402
 
@@ -84,11 +85,9 @@ class SimulatedGrasp:
             for name in self.world.bodies:
                 reason = reason.replace(name, self._kind(name))
             return f"close: {reason[:70]}", 0.0
-        lift = grasp.copy()
-        lift[2, 3] += LIFT_HEIGHT
-        hit = self._first_hit(sweep(grasp, lift, HAND_STEP, HAND_ANGLE_STEP), outcome.opening, self.world.target)
+        hit = self._first_hit(sweep(grasp, start, HAND_STEP, HAND_ANGLE_STEP), outcome.opening, self.world.target)
         if hit is not None:
-            return f"lift hits {self._kind(hit)}", 0.0
+            return f"way out hits {self._kind(hit)}", 0.0
         plus, minus = outcome.contacts
         return "held", slip_probability(self.world, self.meshes, self.world.target, plus.point, minus.point)
 
@@ -111,6 +110,16 @@ class SimulatedGrasp:
             return "target"
         body = self.world.bodies[name]
         return body.category.value if body.category.value == "object" else name.rsplit("_", 1)[0]
+
+
+def fingerprint(world) -> str:
+    """A short hash of every body's name and pose: a scan written from another version of the room
+    generator lands in another folder instead of being read back for the wrong room."""
+    digest = hashlib.sha256()
+    for name, body in world.bodies.items():
+        digest.update(name.encode())
+        digest.update(np.round(body.pose, 4).tobytes())
+    return digest.hexdigest()[:12]
 
 
 def target_points(folder: Path, target: str) -> tuple[np.ndarray, np.ndarray]:
@@ -144,7 +153,8 @@ def main() -> None:
     for label in args.kinds.split(","):
         for placement in args.placements.split(","):
             for seed in range(args.first_seed, args.first_seed + args.seeds):
-                site = simulated_site(seed, query=label, placement=Difficulty(placement), scans_dir=SCANS,
+                room = fingerprint(generate_room(seed, target_label=label, placement=Difficulty(placement)))
+                site = simulated_site(seed, query=label, placement=Difficulty(placement), scans_dir=SCANS / room,
                                       text_encoder=encoder, noise=False)
                 world = site.world
                 points, scene = target_points(site.scan_folder, world.target)

@@ -75,7 +75,8 @@ def build_search_tree(config: SearchConfig = SearchConfig()) -> py_trees.behavio
         RefineAxis(),
         Retry("pull attempts", ImpedancePull(), num_failures=pulls),
         InspectDrawer(threshold=config.inspection_threshold),
-        CloseDrawer(),
+        Selector("close it if it can", memory=True, children=[  # a stuck drawer keeps the finding
+            CloseDrawer(), Skip("leave it open", note="could not push the drawer closed")]),
         ObjectInThisDrawer(),
     ])
     searched = Failure("next drawer")

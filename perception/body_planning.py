@@ -225,6 +225,23 @@ def line_of_sight(
     return ~np.any(blocked & before_target, axis=1)
 
 
+def _sees_target(obstacles: ObstacleMap, poses: np.ndarray, target_points: np.ndarray, eye_lift: float,
+                 clearance: float, geometry: SpotGeometry) -> np.ndarray:
+    """(C,) whether the hand camera of each body pose, held ``eye_lift`` above the shoulder or low
+    at it (under a board), sees the target's centroid or its point nearest to the camera."""
+    sight = np.zeros(len(poses), dtype=bool)
+    if len(poses) == 0:
+        return sight
+    target_tree = cKDTree(target_points)
+    centroid = target_points.mean(axis=0)
+    for lift in (eye_lift, 0.0):
+        eyes = poses[:, :3, :3] @ (np.asarray(geometry.shoulder, dtype=float) + (0.0, 0.0, lift)) + poses[:, :3, 3]
+        nearest = target_points[target_tree.query(eyes)[1]]
+        for aim in (centroid, nearest):
+            sight |= line_of_sight(obstacles, eyes, target_tree, aim, clearance)
+    return sight
+
+
 def plan_body_poses(
     target_points: np.ndarray,
     obstacles: ObstacleMap,
@@ -269,13 +286,11 @@ def plan_body_poses(
     shoulders = poses[:, :3, :3] @ np.asarray(geometry.shoulder, dtype=float) + poses[:, :3, 3]
     # the arm's base stands above the body: it must not be under (or in) a table top
     collision_free &= ~np.isfinite(obstacles.sight_tree.query(shoulders, distance_upper_bound=ARM_BASE_RADIUS)[0])
-    target_tree = cKDTree(target_points)
+    placed = in_bounds & collision_free
     sight = np.zeros(len(poses), dtype=bool)
-    for lift in (eye_lift, 0.0):  # the hand camera held high, or low in front of the shoulder
-        eyes = poses[:, :3, :3] @ (np.asarray(geometry.shoulder, dtype=float) + (0.0, 0.0, lift)) + poses[:, :3, 3]
-        nearest = target_points[target_tree.query(eyes)[1]]
-        for aim in (centroid, nearest):
-            sight |= line_of_sight(obstacles, eyes, target_tree, aim, sight_clearance)
+    sight[placed] = _sees_target(obstacles, poses[placed], target_points, eye_lift, sight_clearance, geometry)
+    if include_invalid or not (placed & sight).any():  # the rest only for display and the failure counts
+        sight[~placed] = _sees_target(obstacles, poses[~placed], target_points, eye_lift, sight_clearance, geometry)
 
     d_obstacles = np.minimum(
         obstacles.footprint_tree.query(poses[:, :2, 3], distance_upper_bound=obstacle_horizon)[0], obstacle_horizon

@@ -311,3 +311,65 @@ def sphere_rotations(count: int) -> np.ndarray:
         right /= np.linalg.norm(right)
         rotations[index] = np.stack([right, np.cross(view, right), view])
     return rotations
+
+
+@dataclass(frozen=True)
+class Registration:
+    """Where the scan's geometry appears in a live view: the horizontal ``offset`` (3,) to add to
+    scan positions, and the fraction of the view's points that then lie on the scan (``agreement``)."""
+
+    offset: np.ndarray
+    agreement: float
+
+
+def register_view(
+    scan_points: np.ndarray,
+    view_points: np.ndarray,
+    centre,
+    *,
+    radius: float = 0.35,
+    search: float = 0.15,
+    step: float = 0.02,
+    inlier: float = 0.015,
+    iterations: int = 15,
+    max_points: int = 3000,
+) -> Registration | None:
+    """Align what a camera sees now around ``centre`` with the scan there, by a horizontal shift.
+
+    A robot that believes it is slightly elsewhere (localisation error) sees the room shifted: the
+    shift, measured on the whole neighbourhood (support, walls, nearby objects and the object
+    itself), moves scan-frame grasps to where the hand must go. A coarse grid over +-``search``
+    (``step`` apart) picks the start, then trimmed point-to-point steps (``inlier``) refine it.
+    None when either cloud has too few points near ``centre``.
+    """
+    scan_points = check_points("scan_points", scan_points)
+    view_points = check_points("view_points", view_points)
+    centre = np.asarray(centre, dtype=float)
+    if centre.shape != (3,) or not np.all(np.isfinite(centre)):
+        raise PointsError(f"centre: expected a finite 3-vector, got {centre!r}")
+    model = scan_points[np.linalg.norm(scan_points - centre, axis=1) <= radius]
+    view = view_points[np.linalg.norm(view_points - centre, axis=1) <= radius + search]
+    if len(model) < 50 or len(view) < 50:
+        return None
+    view = view[:: max(1, len(view) // max_points)]
+    tree = cKDTree(model - centre)
+    view = view - centre
+    coarse = view[:: max(1, len(view) // 400)]
+    ticks = np.arange(-search, search + 1e-9, step)
+    shifts = np.array([[x, y, 0.0] for x in ticks for y in ticks])
+    costs = [np.minimum(tree.query(coarse - shift, distance_upper_bound=2 * inlier)[0], 2 * inlier).mean()
+             for shift in shifts]
+    offset = shifts[int(np.argmin(costs))].copy()
+    for _ in range(iterations):
+        distance, index = tree.query(view - offset, distance_upper_bound=inlier)
+        close = np.isfinite(distance)
+        if not close.any():
+            break
+        move = ((view[close] - offset) - tree.data[index[close]]).mean(axis=0)
+        offset[:2] += move[:2]
+        if np.linalg.norm(move[:2]) < 1e-4:
+            break
+    distance, _ = tree.query(view - offset, distance_upper_bound=inlier)
+    inside = np.linalg.norm(view - offset, axis=1) <= radius
+    agreement = float(np.isfinite(distance[inside]).mean()) if inside.any() else 0.0
+    return Registration(offset, agreement)

@@ -321,25 +321,39 @@ def _approach_starts(grid: OccupancyGrid, goal_pose: np.ndarray, distance: float
     return (turnable[:count] + other)[:count]
 
 
+def _free_slide(local: np.ndarray, direction: float, body: _Body) -> float:
+    """How far the rectangle slides from the origin towards ``direction`` (0 forwards, pi backwards,
+    +-pi / 2 sideways) before it meets one of the points ``local`` (P, 2, in its own frame)."""
+    x, y = local[:, 0], local[:, 1]
+    if np.isclose(abs(direction), np.pi):
+        gaps = -x[(np.abs(y) <= body.half_width) & (x < -body.half_length)] - body.half_length
+    elif np.isclose(direction, 0.0):
+        gaps = x[(np.abs(y) <= body.half_width) & (x > body.half_length)] - body.half_length
+    else:
+        side = np.sign(direction)
+        gaps = side * y[(np.abs(x) <= body.half_length) & (side * y > body.half_width)] - body.half_width
+    return float(gaps.min()) if len(gaps) else np.inf
+
+
 def stances_reachable(grid: OccupancyGrid, poses: np.ndarray, *, margin: float = BODY_MARGIN,
                       reach: float = 2.0, geometry: SpotGeometry = SPOT) -> np.ndarray:
-    """(C,) whether the body can walk into each pose (C, 4, 4) as plan_path does: straight in,
-    forwards along its heading or sideways, from within ``reach`` metres where it can turn.
-
-    A conservative test on the grid alone (cheap enough for every body candidate): the centre line
-    keeps the half width beside it (walking forwards) or the half length (sideways).
-    """
+    """(C,) whether the body can walk into each pose (C, 4, 4) as plan_path does: straight in, along
+    its heading (backwards from it) or sideways, from a place within ``reach`` metres where it can
+    turn; the rectangle grown by ``margin`` must slide there without meeting an obstacle point."""
     body = _Body.of(geometry, margin)
     poses = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
     distances = np.arange(0.0, reach + 1e-9, grid.resolution / 2)
-    yaw = np.arctan2(poses[:, 1, 0], poses[:, 0, 0])
     reachable = np.zeros(len(poses), dtype=bool)
-    for direction, beside in ((np.pi, body.half_width), *((side, body.half_length) for side in _SIDEWAYS)):
-        heading = np.stack([np.cos(yaw + direction), np.sin(yaw + direction)], axis=1)
-        line = poses[:, None, :2, 3] + distances[None, :, None] * heading[:, None, :]
-        clearance = grid.clearance_at(line.reshape(-1, 2)).reshape(len(poses), len(distances))
-        free = np.logical_and.accumulate(clearance >= beside - _cell_slack(grid), axis=1)
-        reachable |= np.any(free & (clearance >= body.turn_clearance), axis=1)
+    for index, pose in enumerate(poses):
+        near = grid.points[grid.tree.query_ball_point(pose[:2, 3], reach + body.turn_clearance)]
+        delta = near - pose[:2, 3]
+        cos, sin = pose[0, 0], pose[1, 0]
+        local = np.column_stack([cos * delta[:, 0] + sin * delta[:, 1], -sin * delta[:, 0] + cos * delta[:, 1]])
+        for direction in (np.pi, *_SIDEWAYS):
+            slide = distances[distances <= _free_slide(local, direction, body)]
+            if _turnable(grid, _straight_line(pose, slide, direction)[:, :2], body).any():
+                reachable[index] = True
+                break
     return reachable
 
 
@@ -396,7 +410,7 @@ def plan_path(
 
     Waypoints turn on the spot or walk forwards along the heading; the start itself is not included.
     The body's rectangle grown by ``margin`` keeps clear of every obstacle point on every move (the
-    first move, out of a start already closer than that, keeps the clearance it starts with); the
+    first move, out of a start already closer than that, keeps about the clearance it starts with); the
     path prefers ``clearance`` more beside the body (None: enough to turn anywhere along it). The
     last ``final_approach`` metres or so are walked straight in along the goal's heading, so the body
     does not turn next to what it is walking up to (0 turns that off).
@@ -417,7 +431,7 @@ def plan_path(
         if room < footprint.half_width or footprint_slack(grid, pose, footprint) < 0:
             raise NoPathError(f"{name} pose at {np.round(xy, 2).tolist()} is {room:.2f} m from the nearest obstacle; "
                               f"the body needs {footprint.half_width:.2f} m beside it and its footprint free")
-    first = bare.grown(min(margin, footprint_slack(grid, start_pose, bare, horizon=margin)))
+    first = bare.grown(max(0.0, min(margin, footprint_slack(grid, start_pose, bare, horizon=margin) - 0.005)))
     extra = body.turn_clearance - body.half_width + _cell_slack(grid) if clearance is None else clearance
 
     leave = _leave_start(grid, start_pose, body, first)

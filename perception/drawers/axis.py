@@ -44,7 +44,8 @@ def _pixel_rect(box: np.ndarray, width: int, height: int) -> tuple[int, int, int
 
 def handle_position(capture: RgbdCapture, handle_box: Sequence[float], *, window: float = 0.3) -> np.ndarray:
     """Handle centre (3,) in the map frame: the box centre back-projected with the median valid depth
-    of the central ``window`` fraction of the box (at least 5 x 5 pixels), so dropouts do not matter."""
+    of the central ``window`` fraction of the box (at least 5 x 5 pixels), so dropouts do not matter.
+    It lies on the handle's visible surface (a knob's face, not its centre)."""
     check_capture(capture)
     box = as_box(handle_box, "handle_box")
     if not 0.0 < window <= 1.0:
@@ -91,15 +92,19 @@ def drawer_axis(
     seed: int = 0,
     max_points: int = 20000,
     min_points: int = 50,
+    refine_distance: float | None = 0.01,
 ) -> DrawerAxis:
     """Pull axis of a drawer: the normal of the RANSAC plane (open3d ``segment_plane``) through its front
     points, oriented towards the camera. At most ``max_points`` points (a seeded sample) are fitted; the
-    inlier count is over all front points. open3d's RANSAC runs on several threads, so a result can differ
-    slightly from run to run despite the seed."""
-    if distance <= 0 or ransac_n < 3 or iterations < 1 or max_points < ransac_n:
+    inlier count is over all front points. With ``refine_distance``, a second, tight RANSAC among the first
+    one's inliers and least squares on its own inliers give the plane: the 3 cm band also takes in what
+    stands a little proud of the front (a top board's edge, a plinth) and tilts the plane. open3d's RANSAC runs on
+    several threads, so a result can differ slightly from run to run despite the seed."""
+    if distance <= 0 or ransac_n < 3 or iterations < 1 or max_points < ransac_n or not (
+            refine_distance is None or refine_distance > 0):
         raise DrawerPerceptionError(
-            f"need distance > 0, ransac_n >= 3, iterations >= 1, max_points >= ransac_n; got "
-            f"{distance}, {ransac_n}, {iterations}, {max_points}"
+            f"need distance > 0, ransac_n >= 3, iterations >= 1, max_points >= ransac_n, refine_distance None or "
+            f"> 0; got {distance}, {ransac_n}, {iterations}, {max_points}, {refine_distance}"
         )
     points = front_points(capture, drawer_box, handle_box)
     if len(points) < max(min_points, ransac_n):
@@ -113,10 +118,54 @@ def drawer_axis(
     model, _ = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(fitted)).segment_plane(distance, ransac_n, iterations)
     plane = np.asarray(model, dtype=float)
     plane /= np.linalg.norm(plane[:3])
+    if refine_distance is not None:
+        plane = _refine(fitted[np.abs(fitted @ plane[:3] + plane[3]) < distance], refine_distance, rng, plane)
     if float(plane[:3] @ capture.camera_pose[:3, 3] + plane[3]) < 0.0:
         plane = -plane
     inliers = int(np.count_nonzero(np.abs(points @ plane[:3] + plane[3]) < distance))
     return DrawerAxis(normal=plane[:3].copy(), plane=plane, inliers=inliers)
+
+
+def _refine(points: np.ndarray, distance: float, rng: np.random.Generator, plane: np.ndarray) -> np.ndarray:
+    """A tighter plane among RANSAC's inliers: seeded RANSAC with ``distance``, then least squares on its
+    inliers (``plane`` itself when too few points remain)."""
+    if len(points) < 10:
+        return plane
+    normal, offset = ransac_plane(points, distance, 200, rng)
+    members = points[np.abs(points @ normal + offset) < distance]
+    return np.append(*least_squares_plane(members)) if len(members) >= 10 else plane
+
+
+def ransac_plane(points: np.ndarray, threshold: float, iterations: int, rng: np.random.Generator,
+                 scoring: int = 2000) -> tuple[np.ndarray, float]:
+    """The plane (unit normal, offset) through three random points that best fits (up to) ``scoring`` of
+    ``points``, all hypotheses scored at once by MSAC: the sum of squared distances capped at ``threshold``.
+    Unlike a count of inliers, that cost prefers a plane close to many points over one that merely grazes
+    two nearby surfaces. Seeded numpy, unlike open3d's ``segment_plane``, whose threads make its choice vary
+    from run to run."""
+    if len(points) > scoring:
+        judges = points[rng.choice(len(points), scoring, replace=False)]
+    else:
+        judges = points
+    triples = points[rng.integers(0, len(points), (iterations, 3))]
+    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
+    length = np.linalg.norm(normals, axis=1)
+    keep = length > 1e-12
+    if not np.any(keep):
+        raise DrawerPerceptionError("every RANSAC sample of the depth points was degenerate (collinear)")
+    normals = normals[keep] / length[keep, None]
+    offsets = -np.einsum("ij,ij->i", normals, triples[keep, 0])
+    cost = np.minimum((judges @ normals.T + offsets) ** 2, threshold**2).sum(axis=0)
+    best = int(np.argmin(cost))
+    return normals[best], float(offsets[best])
+
+
+def least_squares_plane(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """The plane (unit normal, offset) through ``points`` (N >= 3) minimising squared distances."""
+    points = np.asarray(points, dtype=float)
+    centroid = points.mean(axis=0)
+    normal = np.linalg.svd(points - centroid, full_matrices=False)[2][2]
+    return normal, -float(normal @ centroid)
 
 
 def front_size(capture: RgbdCapture, drawer_box: Sequence[float], plane: np.ndarray) -> tuple[float, float]:

@@ -1,11 +1,12 @@
-"""A drawer and handle detector from depth alone, for scenes no trained model has seen (and the simulator).
+"""A drawer and handle detector from RGB-D geometry, for scenes no trained model has seen (and the simulator).
 
 Per capture: back-project the depth and fit the dominant vertical planes with RANSAC. Within each plane,
 the drawer fronts are the connected regions of in-plane pixels once the seams between them (pixels behind
 the plane or without depth) are removed; handles are compact regions standing 1-7 cm proud of a front
 (bars, knobs), or recessed 1-5 cm into it (cup handles), that the front surrounds. Sizes are checked in
 metres on the plane, so the detector works at any range and viewing angle, and tolerances grow with the
-depth noise measured on each plane. A front is reported only with a handle on it, since a bare panel (a
+depth noise measured on each plane. Dark lines in the colour image (the shadowed seams) also split fronts.
+A handle is reported only on a front, and a front only with a handle on it, since a bare panel (a
 cabinet's side, a wall) looks the same to depth.
 """
 
@@ -17,6 +18,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
+from perception.drawers.axis import least_squares_plane, ransac_plane
 from perception.drawers.detections import Detection2D, DrawerPerceptionError, check_capture
 from perception.geometry import unit
 from robot.interface import RgbdCapture
@@ -41,7 +43,8 @@ class GeometricDetectorConfig:
     handle_length: tuple[float, float] = (0.015, 0.45)  # longer side of a handle
     handle_thickness: tuple[float, float] = (0.008, 0.09)  # shorter side of a bar or knob
     recess_thickness: tuple[float, float] = (0.015, 0.09)  # shorter side of a cup handle (seams are thinner)
-    min_fill: float = 0.6  # share of its width x height on the plane a front's or handle's region covers
+    min_fill: float = 0.6  # share of its width x height on the plane a front's region covers
+    min_handle_fill: float = 0.5  # the same for a handle (posts and noise make its outline ragged)
     max_handle_spread: float = 0.02  # a handle's face is parallel to its front (a crossing surface is not)
     min_handle_support: float = 0.7  # share of a protrusion's surroundings that must be front
     min_recess_support: float = 0.85  # a recess must be enclosed by front
@@ -92,13 +95,13 @@ class _Rays(NamedTuple):
 
 
 class GeometricDrawerDetector:
-    """Drawers and handles from RGB-D geometry alone (see the module docstring); no model, no colour."""
+    """Drawers and handles from RGB-D geometry (see the module docstring); no learned model."""
 
     def __init__(self, config: GeometricDetectorConfig | None = None) -> None:
         self.config = config or GeometricDetectorConfig()
 
     def detect(self, capture: RgbdCapture) -> list[Detection2D]:
-        """Drawer boxes (DoorDetect's "cabinet door") and handle boxes found in ``capture``'s depth."""
+        """Drawer boxes (DoorDetect's "cabinet door") and handle boxes found in ``capture``."""
         check_capture(capture)
         cfg = self.config
         depth = np.asarray(capture.depth, dtype=np.float32)
@@ -164,9 +167,11 @@ class GeometricDrawerDetector:
         max_spread = cfg.max_handle_spread + 2.6 * plane.noise  # 2.6 sigma: the 10-90 % width of the noise
         handles = self._handles(proud, in_plane, valid, depth, rays, plane, max_spread, recessed=False)
         handles += self._handles(recessed, in_plane, valid, depth, rays, plane, max_spread, recessed=True)
-        fronts = self._fronts(core & ~claimed, depth, rays, plane)
+        fronts, owner = self._fronts(core & ~claimed, depth, rays, plane)
+        handles = [h for h in handles if owner[_pixel(h.center, owner.shape)] >= 0]  # on a front
         if not cfg.bare_fronts:
-            fronts = [f for f in fronts if any(_contains(f.box, h.center) for h in handles)]
+            owners = {int(owner[_pixel(h.center, owner.shape)]) for h in handles}
+            fronts = [f for index, f in enumerate(fronts) if index in owners]
         return in_plane, fronts + handles
 
     def _fit_plane(self, points: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float] | None:
@@ -176,38 +181,42 @@ class GeometricDrawerDetector:
         min_inliers = max(3, int(cfg.min_plane_fraction * cfg.sample_points))
         if len(points) < min_inliers:
             return None
-        normal, offset = _ransac_plane(points, cfg.plane_distance, cfg.ransac_iterations, rng)
+        normal, offset = ransac_plane(points, cfg.plane_distance, cfg.ransac_iterations, rng)
         members = points[np.abs(points @ normal + offset) < cfg.plane_distance].astype(np.float64)
         if len(members) < min_inliers:
             return None
-        centroid = members.mean(axis=0)
-        normal = np.linalg.svd(members - centroid, full_matrices=False)[2][2]
-        offset = -float(normal @ centroid)
+        normal, offset = least_squares_plane(members)
         return (normal, offset) if offset > 0 else (-normal, -offset)
 
-    def _fronts(self, mask: np.ndarray, depth: np.ndarray, rays: _Rays, plane: _Plane) -> list[Detection2D]:
-        """Drawer fronts: 4-connected regions of in-plane pixels, eroded by one pixel so that thin seams
-        separate them, of a front's size and filling most of their width x height on the plane (a
-        rectangle does at any viewing angle); confidence = that fill."""
+    def _fronts(self, mask: np.ndarray, depth: np.ndarray, rays: _Rays, plane: _Plane
+                ) -> tuple[list[Detection2D], np.ndarray]:
+        """Drawer fronts: 4-connected regions of ``mask`` (front pixels), eroded by one pixel so that thin
+        seams separate them, of a front's size and filling most of their width x height on the plane (a
+        rectangle does at any viewing angle; confidence = that fill). Also an image of which front's
+        outline, holes filled, each pixel lies in (-1: none), to tell which handles sit on a front."""
         cfg = self.config
         height, width = mask.shape
         eroded = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8))
         count, labels, stats, _ = cv2.connectedComponentsWithStats(eroded, connectivity=4)
+        owner = np.full(mask.shape, -1, dtype=np.int32)
         found = []
-        for label in range(1, count):
+        for label in _labels_of_at_least(stats, cfg.min_front_pixels):
             x, y, w, h, area = (int(v) for v in stats[label])
-            if area < cfg.min_front_pixels:
-                continue
             size = _footprint(labels, label, (x, y, w, h), depth, rays, plane)
             fill = size.area / max(size.across * size.along, 1e-9)
             if not (_within(size.across, cfg.drawer_width) and _within(size.along, cfg.drawer_height)
                     and fill >= cfg.min_fill):
                 continue
-            x0, y0, x1, y1 = x - 1, y - 1, x + w, y + h  # grow back the eroded pixel
-            cut = x0 <= 0 or y0 <= 0 or x1 >= width - 1 or y1 >= height - 1
-            box = (max(x0, 0) - 0.5, max(y0, 0) - 0.5, min(x1, width - 1) + 0.5, min(y1, height - 1) + 0.5)
+            x0, y0, x1, y1 = max(x - 1, 0), max(y - 1, 0), min(x + w, width - 1), min(y + h, height - 1)
+            region = cv2.dilate((labels[y0:y1 + 1, x0:x1 + 1] == label).astype(np.uint8), np.ones((3, 3), np.uint8))
+            outline, _ = cv2.findContours(region, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            filled = np.zeros_like(region)
+            cv2.drawContours(filled, outline, -1, 1, thickness=cv2.FILLED)
+            owner[y0:y1 + 1, x0:x1 + 1][filled > 0] = len(found)
+            cut = x - 1 <= 0 or y - 1 <= 0 or x + w >= width - 1 or y + h >= height - 1
+            box = (x0 - 0.5, y0 - 0.5, x1 + 0.5, y1 + 0.5)  # grown back by the eroded pixel
             found.append(Detection2D(box, min(fill, 1.0) * (cfg.border_penalty if cut else 1.0), "drawer"))
-        return found
+        return found, owner
 
     def _handles(self, mask, in_plane, valid, depth, rays: _Rays, plane: _Plane, max_spread: float, *,
                  recessed: bool) -> list[Detection2D]:
@@ -224,14 +233,12 @@ class GeometricDrawerDetector:
         ring = cfg.ring_pixels
         kernel = np.ones((2 * ring + 1, 2 * ring + 1), np.uint8)
         found = []
-        for label in range(1, count):
+        for label in _labels_of_at_least(stats, cfg.min_handle_pixels):
             x, y, w, h, area = (int(v) for v in stats[label])
-            if area < cfg.min_handle_pixels:
-                continue
             size = _footprint(labels, label, (x, y, w, h), depth, rays, plane)
             thin, long = sorted((size.across, size.along))
             if not (_within(long, cfg.handle_length) and _within(thin, thickness_range)
-                    and size.spread <= max_spread and size.area >= cfg.min_fill * thin * long):
+                    and size.spread <= max_spread and size.area >= cfg.min_handle_fill * thin * long):
                 continue
             r0, r1, c0, c1 = max(y - ring, 0), min(y + h + ring, height), max(x - ring, 0), min(x + w + ring, width)
             region = (labels[r0:r1, c0:c1] == label).astype(np.uint8)
@@ -240,28 +247,6 @@ class GeometricDrawerDetector:
             if support >= min_support:
                 found.append(Detection2D((x - 0.5, y - 0.5, x + w - 0.5, y + h - 0.5), support, "handle"))
         return found
-
-
-def _ransac_plane(points: np.ndarray, threshold: float, iterations: int, rng: np.random.Generator,
-                  scoring: int = 2000) -> tuple[np.ndarray, float]:
-    """The plane through three random points that has the most points within ``threshold`` among (up to)
-    ``scoring`` of them, all hypotheses scored at once. Seeded numpy rather than open3d's
-    ``segment_plane``, whose threads make its choice vary from run to run."""
-    if len(points) > scoring:
-        judges = points[rng.choice(len(points), scoring, replace=False)]
-    else:
-        judges = points
-    triples = points[rng.integers(0, len(points), (iterations, 3))]
-    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
-    length = np.linalg.norm(normals, axis=1)
-    keep = length > 1e-12
-    if not np.any(keep):
-        raise DrawerPerceptionError("every RANSAC sample of the depth points was degenerate (collinear)")
-    normals = normals[keep] / length[keep, None]
-    offsets = -np.einsum("ij,ij->i", normals, triples[keep, 0])
-    counts = np.count_nonzero(np.abs(judges @ normals.T + offsets) < threshold, axis=0)
-    best = int(np.argmax(counts))
-    return normals[best], float(offsets[best])
 
 
 def _med3(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -300,8 +285,14 @@ def _dark_lines(color: np.ndarray, contrast: float, reach: int = 3) -> np.ndarra
     return lines
 
 
-def _contains(box, point) -> bool:
-    return box[0] <= point[0] <= box[2] and box[1] <= point[1] <= box[3]
+def _labels_of_at_least(stats: np.ndarray, pixels: int) -> list[int]:
+    """Labels (background 0 excluded) of the connected components with at least ``pixels`` pixels."""
+    return [int(label) + 1 for label in np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= pixels)]
+
+
+def _pixel(point: tuple[float, float], shape: tuple[int, int]) -> tuple[int, int]:
+    """(row, column) of the pixel holding image point (u, v), clipped to an image of ``shape``."""
+    return int(np.clip(round(point[1]), 0, shape[0] - 1)), int(np.clip(round(point[0]), 0, shape[1] - 1))
 
 
 def _within(value: float, bounds: tuple[float, float]) -> bool:
@@ -334,4 +325,9 @@ def _footprint(labels: np.ndarray, label: int, rect, depth: np.ndarray, rays: _R
     points = directions * z[:, None]
     area = step * float(np.sum(z**2 / np.abs(facing))) / rays.focal_area
     spread = float(np.subtract(*np.percentile(signed, [90, 10])))
-    return _Footprint(float(np.ptp(points @ plane.across)), float(np.ptp(points @ plane.up)), area, spread)
+    return _Footprint(_width(points @ plane.across), _width(points @ plane.up), area, spread)
+
+
+def _width(values: np.ndarray) -> float:
+    """Extent of ``values`` from the 1st to the 99th percentile, so a few stray pixels do not count."""
+    return float(np.subtract(*np.percentile(values, [99, 1])))

@@ -135,22 +135,40 @@ class CabinetDesign:
         """Half sizes (x, y) of the carcass's floor rectangle, top board included."""
         return self.width / 2 + self.overhang, self.depth / 2
 
-    def slots(self) -> list["DrawerSlot"]:
-        """Every drawer's place in the cabinet frame, row by row from the bottom, left to right."""
-        slots, z = [], self.plinth + PANEL + self.gap
-        inner = self.opening_width
-        for row, (height, columns) in enumerate(self.rows):
-            width = (inner - (columns + 1) * self.gap) / columns
-            below = self.plinth + PANEL if row == 0 else z - self.gap / 2 + DIVIDER / 2
-            above = self.side_height if row == len(self.rows) - 1 else z + height + self.gap / 2 - DIVIDER / 2
-            span = inner if columns == 1 else (inner - DIVIDER) / 2
-            for column in range(columns):
-                x = -inner / 2 + self.gap + width / 2 + column * (width + self.gap)
-                span_centre = 0.0 if columns == 1 else (2 * column - 1) * (DIVIDER + span) / 2
-                slots.append(DrawerSlot(x, z + height / 2, width, height, span_centre - x, span - 2 * SLIDE,
-                                        below + 0.004, above - 0.012))
+    def row_layout(self) -> list[Row]:
+        """Every row of fronts from the bottom up, in the cabinet frame."""
+        rows, z, last = [], self.plinth + PANEL + self.gap, len(self.rows) - 1
+        for index, (height, columns) in enumerate(self.rows):
+            below = self.plinth + PANEL if index == 0 else z - self.gap / 2 + DIVIDER / 2
+            above = self.side_height if index == last else z + height + self.gap / 2 - DIVIDER / 2
+            rows.append(Row(z, height, columns, below, above))
             z += height + self.gap
+        return rows
+
+    def slots(self) -> list[DrawerSlot]:
+        """Every drawer's place in the cabinet frame, row by row from the bottom, left to right."""
+        slots, inner = [], self.opening_width
+        for row in self.row_layout():
+            width = (inner - (row.columns + 1) * self.gap) / row.columns
+            span = inner if row.columns == 1 else (inner - DIVIDER) / 2
+            for column in range(row.columns):
+                x = -inner / 2 + self.gap + width / 2 + column * (width + self.gap)
+                span_centre = 0.0 if row.columns == 1 else (2 * column - 1) * (DIVIDER + span) / 2
+                slots.append(DrawerSlot(x, row.bottom + row.height / 2, width, row.height, span_centre - x,
+                                        span - 2 * SLIDE, row.below + 0.004, row.above - 0.012))
         return slots
+
+
+class Row(NamedTuple):
+    """A row of fronts in its cabinet's frame: the fronts' bottom height, their height and how many there
+    are side by side, and the heights between which the boxes behind them slide (the top of the board or
+    divider below, the underside of the divider or top board above)."""
+
+    bottom: float
+    height: float
+    columns: int
+    below: float
+    above: float
 
 
 class DrawerSlot(NamedTuple):
@@ -165,6 +183,11 @@ class DrawerSlot(NamedTuple):
     box_width: float
     box_bottom: float
     box_top: float
+
+
+def _box_depth(depth: float, front: float) -> float:
+    """Outer depth of a drawer box: from the front panel's back to 15 mm short of the carcass's back."""
+    return depth - front - BACK - 0.015
 
 
 def _front_heights(rng: np.random.Generator, count: int, low: float = 0.12, high: float = 0.3) -> list[float]:
@@ -209,9 +232,8 @@ def random_cabinet(rng: np.random.Generator) -> CabinetDesign:
         opening = 2 * front_width + 3 * gap
     depth = rng.uniform(0.42, 0.58)
     front = rng.uniform(0.016, 0.022)
-    box_depth = depth - front - BACK - 0.015
     drawers = sum(columns for _, columns in rows)
-    travels = tuple(float(t) for t in rng.uniform(0.25, min(0.4, box_depth - 0.06), drawers))
+    travels = tuple(float(t) for t in rng.uniform(0.25, min(0.4, _box_depth(depth, front) - 0.06), drawers))
     front_color = vary_color(rng, _FRONTS)
     carcass_color = front_color if rng.random() < 0.5 else vary_color(rng, _CARCASSES)
     return CabinetDesign(
@@ -240,17 +262,14 @@ def _carcass_parts(design: CabinetDesign) -> list[Part]:
     front_edge = -d / 2 + design.front + design.setback
     rail_depth = d / 2 - BACK - front_edge
     rail_y = (front_edge + d / 2 - BACK) / 2
-    z = design.plinth + PANEL + design.gap
-    for row, (height, columns) in enumerate(design.rows):
-        top = z + height + design.gap / 2  # the middle of the seam above this row's fronts
-        if row < len(design.rows) - 1:
-            parts.append(box_part((inner, rail_depth, DIVIDER), (0, rail_y, top), dark, f"divider_{row}"))
-        if columns == 2:
-            low = design.plinth + PANEL if row == 0 else z - design.gap / 2 + DIVIDER / 2
-            high = sides if row == len(design.rows) - 1 else top - DIVIDER / 2
-            parts.append(box_part((DIVIDER, rail_depth, high - low), (0, rail_y, (low + high) / 2), dark,
-                                  f"upright_{row}"))
-        z += height + design.gap
+    rows = design.row_layout()
+    for index, row in enumerate(rows):
+        if index < len(rows) - 1:  # in the middle of the seam above this row's fronts
+            parts.append(box_part((inner, rail_depth, DIVIDER), (0, rail_y, row.bottom + row.height + design.gap / 2),
+                                  dark, f"divider_{index}"))
+        if row.columns == 2:
+            parts.append(box_part((DIVIDER, rail_depth, row.above - row.below),
+                                  (0, rail_y, (row.below + row.above) / 2), dark, f"upright_{index}"))
     return parts
 
 
@@ -258,7 +277,7 @@ def _drawer_parts(design: CabinetDesign, slot: DrawerSlot, travel: float) -> tup
     """A drawer's parts in its own frame (centre of the closed front face, y into the cabinet) and its
     properties: handle kind, handle centre and the box's inside (for items)."""
     t = design.front
-    box_depth = design.depth - t - BACK - 0.015
+    box_depth = _box_depth(design.depth, t)
     bottom, top = slot.box_bottom - slot.z, slot.box_top - slot.z
     x, width, height = slot.box_offset, slot.box_width, slot.box_top - slot.box_bottom
     y_mid = t + box_depth / 2

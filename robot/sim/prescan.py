@@ -165,18 +165,21 @@ def _seen(scene: o3d.t.geometry.RaycastingScene, points: np.ndarray, normals: np
     return seen
 
 
-def _keep_seen(world: World, parts: list[_PartMesh], group: dict[int, str], samples: list[tuple]) -> None:
-    """Filter, in place, each cabinet's samples (slot, points, normals) to those its scanner positions see."""
+def _seen_from_outside(world: World, parts: list[_PartMesh], group: dict[int, str],
+                       samples: list[tuple[int, int, np.ndarray]], points: list[np.ndarray]) -> dict[int, np.ndarray]:
+    """Per slot of ``points`` holding samples of a cabinet's body (slot, body index, face normals): which of
+    them the scanner positions in front of that cabinet see."""
     scene = _scene(*parts)
+    keep = {}
     for cabinet in sorted(set(group.values())):
-        mine = [sample for sample in samples if group[sample[0]] == cabinet]
+        mine = [(slot, normals) for slot, body, normals in samples if group[body] == cabinet]
         if not mine:
             continue
-        seen = _seen(scene, np.concatenate([m[1] for m in mine]), np.concatenate([m[2] for m in mine]),
-                     _scanner_positions(world, cabinet))
-        for keep, (_, _, _, lists) in zip(np.split(seen, np.cumsum([len(m[1]) for m in mine])[:-1]), mine):
-            for array_list, index in lists:
-                array_list[index] = array_list[index][keep]
+        seen = _seen(scene, np.concatenate([points[slot] for slot, _ in mine]),
+                     np.concatenate([normals for _, normals in mine]), _scanner_positions(world, cabinet))
+        splits = np.cumsum([len(points[slot]) for slot, _ in mine])[:-1]
+        keep.update({slot: part_seen for (slot, _), part_seen in zip(mine, np.split(seen, splits))})
+    return keep
 
 
 def _sample_visible(world: World, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -197,7 +200,7 @@ def _sample_visible(world: World, rng: np.random.Generator) -> tuple[np.ndarray,
     scenes: dict[int, o3d.t.geometry.RaycastingScene] = {}
     bounds = np.stack([part.bounds for part in parts])  # (P, 2, 3)
     points, colors, bodies = [], [], []
-    in_cabinets = []  # (body, points, normals, where its arrays sit) of samples seen only from outside
+    in_cabinets = []  # (slot in points, body, face normals) of samples a scanner sees only from outside
     for index, (part, triangle, area) in enumerate(zip(parts, corners, areas)):
         counts = rng.poisson(area * density[part.category])
         which = np.repeat(np.arange(len(area)), counts)
@@ -223,13 +226,13 @@ def _sample_visible(world: World, rng: np.random.Generator) -> tuple[np.ndarray,
             faces = triangle[which[visible]]
             normals = np.cross(faces[:, 1] - faces[:, 0], faces[:, 2] - faces[:, 0])
             normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-            slot = len(points)
-            in_cabinets.append((part.body, samples[visible], normals, ((points, slot), (colors, slot), (bodies, slot))))
+            in_cabinets.append((len(points), part.body, normals))
         points.append(samples[visible])
         colors.append(np.broadcast_to(part.color, (int(visible.sum()), 3)))
         bodies.append(np.full(int(visible.sum()), part.body, dtype=np.int64))
     if in_cabinets:
-        _keep_seen(world, parts, group, in_cabinets)
+        for slot, keep in _seen_from_outside(world, parts, group, in_cabinets, points).items():
+            points[slot], colors[slot], bodies[slot] = points[slot][keep], colors[slot][keep], bodies[slot][keep]
     return np.concatenate(points), np.concatenate(colors), np.concatenate(bodies)
 
 
@@ -329,11 +332,12 @@ def write_prescan(world: World, folder: str | Path, *, seed: int, encoder: TextE
     points, colors, body_index = points[order], colors[order], body_index[order]
 
     bodies = list(world.bodies.values())
-    instances = [index for index, body in enumerate(bodies) if body.category not in (Category.STRUCTURE, Category.DRAWER)]
+    unmasked = (Category.STRUCTURE, Category.DRAWER)  # a drawer is part of its cabinet's instance
+    instances = [index for index, body in enumerate(bodies) if body.category not in unmasked]
     instance_of_body = np.full(len(bodies), -1, dtype=np.int32)
     instance_of_body[instances] = np.arange(len(instances), dtype=np.int32)
     index_of = {body.name: index for index, body in enumerate(bodies)}
-    for index, body in enumerate(bodies):  # a drawer front is part of its cabinet's instance
+    for index, body in enumerate(bodies):
         if body.category is Category.DRAWER and body.parent in index_of:
             instance_of_body[index] = instance_of_body[index_of[body.parent]]
     instance_ids = instance_of_body[body_index]

@@ -8,6 +8,7 @@ dropouts at grazing angles and no return beyond the sensor's range (0 = invalid)
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -55,10 +56,20 @@ class CaptureTruth:
     body_ids: np.ndarray  # (H, W) int32
     names: tuple[str, ...]
 
+    @cached_property
     def pixel_counts(self) -> dict[str, int]:
         """How many pixels show each body seen."""
         counts = np.bincount(self.body_ids[self.body_ids >= 0].ravel(), minlength=len(self.names))
         return {name: int(count) for name, count in zip(self.names, counts) if count}
+
+    @cached_property
+    def boxes(self) -> dict[str, tuple[float, float, float, float]]:
+        """The box (x1, y1, x2, y2), on pixel edges, around the pixels of each body seen."""
+        boxes = {}
+        for name in self.pixel_counts:
+            rows, cols = np.nonzero(self.mask(name))
+            boxes[name] = (float(cols.min()), float(rows.min()), float(cols.max() + 1), float(rows.max() + 1))
+        return boxes
 
     def mask(self, name: str) -> np.ndarray:
         """(H, W) bool: the pixels that show body ``name``."""

@@ -35,6 +35,8 @@ from robot.sim.objects import (
     make_object,
     vary_color,
 )
+from robot.sim.body_meshes import BodyMeshes
+from robot.sim.raycast import WorldRaycaster
 from robot.sim.world_model import Body, Category, Difficulty, Part, World
 
 WALL_HEIGHT = 2.4
@@ -51,6 +53,9 @@ STANCE_RADII = tuple(round(0.65 + 0.05 * i, 2) for i in range(12))
 STANCE_CLEARANCE = 0.1  # the body planner's margin around the body's rectangle
 STANCE_BAND_TOP = 1.0  # parts reaching below this height block a stance, as in the body planner
 STANCE_REACH = SPOT.arm_reach - 0.1  # shoulder to target: the arm's reach, less room for the approach
+STANCE_EYE_LIFT = 0.35  # the hand camera above the shoulder when Spot looks at a target (body planner)
+STANCE_SIGHT_LIFT = 0.03  # a stance also sees a flat target over its middle, this far above it
+STANCE_SIGHT_CLEARANCE = 0.03  # the body planner's line of sight keeps this far from other things
 DISTRACTORS = (4, 8)
 DISTRACTOR_GAP = 0.03  # least gap between two objects
 SHELF_GAP = (0.15, 0.25)  # board above a hard, under-board target: this much clear height over it
@@ -125,6 +130,18 @@ def polygons_overlap(a: np.ndarray, b: np.ndarray) -> bool:
         if np.any((pa.max(axis=0) < pb.min(axis=0)) | (pb.max(axis=0) < pa.min(axis=0))):
             return False
     return True
+
+
+def _overlapping(polygons: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """(N,) whether each of N convex polygons (N, K, 2) intersects ``polygon`` (M, 2) (separating axes)."""
+    edges = np.concatenate([np.roll(polygons, -1, axis=1) - polygons,
+                            np.broadcast_to(np.roll(polygon, -1, axis=0) - polygon, (len(polygons), len(polygon), 2))],
+                           axis=1)
+    normals = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)  # (N, K + M, 2)
+    own = np.einsum("nkd,nad->nka", polygons, normals)
+    other = np.einsum("md,nad->nma", polygon, normals)
+    apart = (own.max(axis=1) < other.min(axis=1)) | (other.max(axis=1) < own.min(axis=1))
+    return ~apart.any(axis=1)
 
 
 def polygon_gap(a: np.ndarray, b: np.ndarray) -> float:
@@ -665,29 +682,56 @@ def _low_obstacles(world: World, top: float) -> list[np.ndarray]:
 
 def spot_stances(world: World, point: Sequence[float], radii: Sequence[float] = STANCE_RADII,
                  directions: int = 24, clearance: float = STANCE_CLEARANCE,
-                 reach: float = STANCE_REACH) -> list[np.ndarray]:
+                 reach: float = STANCE_REACH, target: str | None = None) -> list[np.ndarray]:
     """Body poses facing ``point`` at ``radii`` from it where Spot's footprint (plus ``clearance``)
     stays inside the room and clear of every part reaching below STANCE_BAND_TOP (so not under a
-    table top), and its shoulder is within ``reach`` of the point: stances the body planner accepts."""
+    table top), and its shoulder is within ``reach`` of the point: stances the body planner accepts.
+    With ``target`` (a body name), the hand camera held above the shoulder or at it must also see
+    that body first along a ray to ``point`` or to the point ``STANCE_SIGHT_LIFT`` above it."""
     point = np.asarray(point, dtype=float)
     half = np.array([SPOT.body_length / 2 + clearance, SPOT.body_width / 2 + clearance])
-    low, high = world.bounds[0, :2], world.bounds[1, :2]
-    obstacles = [(polygon, polygon.mean(axis=0)) for polygon in _low_obstacles(world, STANCE_BAND_TOP)]
-    spot_radius = float(np.linalg.norm(half))
-    stances = []
-    for radius in radii:
-        for angle in np.linspace(-np.pi, np.pi, directions, endpoint=False):
-            xy = point[:2] + radius * np.array([np.cos(angle), np.sin(angle)])
-            pose = planar_pose(xy[0], xy[1], angle + np.pi, SPOT.body_height)
-            if np.linalg.norm(transform_points(pose, [SPOT.shoulder])[0] - point) > reach:
-                continue
-            footprint = rectangle(pose, *half)
-            if np.any(footprint < low) or np.any(footprint > high):
-                continue
-            near = (p for p, c in obstacles if np.linalg.norm(c - xy) < _radius(p, c) + spot_radius)
-            if not any(polygons_overlap(footprint, polygon) for polygon in near):
-                stances.append(pose)
-    return stances
+    angle = np.tile(np.linspace(-np.pi, np.pi, directions, endpoint=False), len(radii))
+    radius = np.repeat(np.asarray(radii, dtype=float), directions)
+    heading = np.column_stack([np.cos(angle + np.pi), np.sin(angle + np.pi)])  # facing the point
+    centres = point[:2] - radius[:, None] * heading
+    shoulders = np.column_stack([centres + SPOT.shoulder[0] * heading,
+                                 np.full(len(centres), SPOT.body_height + SPOT.shoulder[2])])
+    left = np.column_stack([-heading[:, 1], heading[:, 0]])
+    corners = (centres[:, None] + np.array([1, 1, -1, -1])[None, :, None] * half[0] * heading[:, None]
+               + np.array([-1, 1, 1, -1])[None, :, None] * half[1] * left[:, None])  # counter-clockwise
+    keep = (np.linalg.norm(shoulders - point, axis=1) <= reach) & np.all(
+        (corners >= world.bounds[0, :2]) & (corners <= world.bounds[1, :2]), axis=(1, 2))
+    for polygon in _low_obstacles(world, STANCE_BAND_TOP):
+        keep[keep] &= ~_overlapping(corners[keep], polygon)
+    stances = [planar_pose(*centres[i], float(np.arctan2(heading[i, 1], heading[i, 0])), SPOT.body_height)
+               for i in np.flatnonzero(keep)]
+    if target is None or not stances:
+        return stances
+    return [pose for pose, seen in zip(stances, _sees(world, stances, point, target)) if seen]
+
+
+def _sees(world: World, stances: list[np.ndarray], point: np.ndarray, target: str) -> np.ndarray:
+    """(S,) whether a stance's camera (held STANCE_EYE_LIFT above the shoulder, or at it) sees the
+    ``target`` body along a ray to ``point`` or just above it, with STANCE_SIGHT_CLEARANCE beside
+    the ray: rays that far to its left and right meet the target or nothing before the central ray's
+    hit (what the target stands on may come nearer below it, as the body planner allows)."""
+    eyes = np.array([transform_points(pose, [np.add(SPOT.shoulder, (0.0, 0.0, lift))])[0]
+                     for pose in stances for lift in (STANCE_EYE_LIFT, 0.0)])
+    aims = np.array([point, point + (0.0, 0.0, STANCE_SIGHT_LIFT)])
+    origins = np.repeat(eyes, len(aims), axis=0)
+    axes = np.tile(aims, (len(eyes), 1)) - origins
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    side = np.cross(axes, (0.0, 0.0, 1.0))
+    side /= np.linalg.norm(side, axis=1, keepdims=True)
+    offsets = [np.zeros_like(side)] + [sign * STANCE_SIGHT_CLEARANCE * side for sign in (1, -1)]
+    caster = WorldRaycaster(BodyMeshes(world))
+    hits = [caster.cast(origins + offset, axes) for offset in offsets]
+    centre = hits[0]
+    seen = np.array([centre.body(i) == target for i in range(len(origins))])
+    for ring in hits[1:]:
+        seen &= np.array([ring.body(i) in (target, None) or ring.t[i] >= centre.t[i] - STANCE_SIGHT_CLEARANCE
+                          for i in range(len(origins))])
+    return seen.reshape(len(stances), -1).any(axis=1)
 
 
 def _start_pose(world: World, rng: np.random.Generator) -> np.ndarray:
@@ -841,7 +885,7 @@ def _build(rng: np.random.Generator, seed: int, kind: ObjectKind, placement: Dif
     _place_distractors(placer, target, surface, [others[i] for i in rng.permutation(len(others))[:count]], mode)
     _fill_drawers(plan, rng, _used_kinds(plan))
     world = _world(plan, seed, target)
-    if not spot_stances(world, prism_centre(body_footprint(target))):
+    if not spot_stances(world, prism_centre(body_footprint(target)), target=target.name):
         raise LayoutError(f"Spot cannot stand within reach of the {target.label}")
     world.start_pose = _start_pose(world, rng)
     return world

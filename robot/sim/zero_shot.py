@@ -31,12 +31,6 @@ def query_label(query: str) -> str:
     return kind_for_query(query) or " ".join(query.lower().split())
 
 
-def _box(mask: np.ndarray) -> tuple[float, float, float, float]:
-    """The pixel-edge box (x1, y1, x2, y2) around a mask's pixels."""
-    rows, cols = np.nonzero(mask)
-    return float(cols.min()), float(rows.min()), float(cols.max() + 1), float(rows.max() + 1)
-
-
 class SimulatedZeroShotDetector:
     """SIMULATED zero-shot detector: boxes each body whose label a query names if at least ``min_pixels``
     of it are visible in ``robot``'s latest hand capture, missing it with probability ``miss_rate``;
@@ -72,21 +66,20 @@ class SimulatedZeroShotDetector:
         image, queries = check_detect_inputs(image, queries)
         threshold = self.threshold if threshold is None else check_threshold(threshold)
         bodies = self.robot.true_world.bodies
-        visible = {name: count for name, count in truth.pixel_counts().items()
+        visible = {name: count for name, count in truth.pixel_counts.items()
                    if count >= self.min_pixels and bodies[name].category is not Category.STRUCTURE}
         detections = []
         for query in queries:
             label = query_label(query)
             for name in sorted(n for n in visible if bodies[n].label == label):
                 if self._rng.random() >= self.miss_rate:
-                    detections.append(ZeroShotDetection(_box(truth.mask(name)), float(self._rng.uniform(*SCORES)),
-                                                        query))
+                    detections.append(ZeroShotDetection(truth.boxes[name], float(self._rng.uniform(*SCORES)), query))
             if self._rng.random() < self.false_positive_rate:
                 others = sorted(n for n in visible if bodies[n].label != label)
                 if others:
                     name = others[int(self._rng.integers(len(others)))]
-                    detections.append(ZeroShotDetection(_box(truth.mask(name)),
-                                                        float(self._rng.uniform(*FALSE_SCORES)), query))
+                    detections.append(ZeroShotDetection(truth.boxes[name], float(self._rng.uniform(*FALSE_SCORES)),
+                                                        query))
         kept = [d for d in detections if d.score > threshold]
         return sorted(kept, key=lambda d: d.score, reverse=True)
 

@@ -5,7 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from perception.body_planning import FOOTPRINT_BAND, NoBodyPoseError, ObstacleMap, plan_body_poses
+from scipy.spatial import cKDTree
+
+from perception.body_planning import (
+    FOOTPRINT_BAND,
+    FOOTPRINT_CELL,
+    GRASP_PER_RING,
+    GRASP_RADII,
+    NoBodyPoseError,
+    ObstacleMap,
+    plan_body_poses,
+)
 from perception.joint_optimisation import JointWeights
 from robot.interface import SPOT
 from tests.perception.planning_scene import (
@@ -100,7 +110,7 @@ def test_candidates_beyond_the_scan_are_out_of_bounds():
 def test_a_screen_between_candidate_and_target_blocks_the_line_of_sight():
     rng = np.random.default_rng(3)
     target = cube_points((3.5, 3.5, 0.05), 0.1, 0.01, rng)
-    screen = box_points((3.5 - 0.15, 3.3, 0.0), (3.5 - 0.13, 3.7, 0.5), 0.02, rng)  # just in front, on -x
+    screen = box_points((3.5 - 0.12, 3.3, 0.0), (3.5 - 0.10, 3.7, 0.5), 0.02, rng)  # just in front, on -x
     room = room_points(spacing=0.05, rng=rng)
     with_screen, without = scene([room, screen], target), scene([room], target)
 
@@ -123,7 +133,8 @@ def test_scores_follow_the_paper_formula_and_come_best_first(room, room_map):
     for candidate in candidates:
         position = candidate.pose[:3, 3]
         nearest = np.linalg.norm(obstacles[:, :2] - position[:2], axis=1).min()
-        assert candidate.d_obstacles == pytest.approx(nearest)
+        # farther obstacles do not count; the map keeps one band point per FOOTPRINT_CELL square
+        assert candidate.d_obstacles == pytest.approx(min(nearest, 0.75), abs=FOOTPRINT_CELL * np.sqrt(2))
         assert candidate.d_item == pytest.approx(np.linalg.norm(position - room.centroid))
         assert candidate.score == pytest.approx(candidate.d_obstacles - 0.5 * candidate.d_item)
     valid_scores = [c.score for c in candidates if c.valid]
@@ -142,20 +153,24 @@ def test_no_valid_pose_raises_and_counts_the_failed_checks():
     big_table = scene([room_points(spacing=0.05, rng=rng), table], target)
     obstacles = ObstacleMap.from_scan(big_table.points, big_table.target_mask)
 
-    with pytest.raises(NoBodyPoseError, match="64 footprint in collision") as raised:
+    count = len(GRASP_RADII) * GRASP_PER_RING
+    with pytest.raises(NoBodyPoseError, match=f"{count} footprint in collision") as raised:
         plan_body_poses(big_table.target_points, obstacles)
 
-    assert raised.value.failures["collision_free"] == 64
+    assert raised.value.failures["collision_free"] == count
     assert set(raised.value.failures) == {"in_bounds", "collision_free", "line_of_sight"}
-    assert len(raised.value.candidates) == 64 and not any(c.valid for c in raised.value.candidates)
+    assert len(raised.value.candidates) == count and not any(c.valid for c in raised.value.candidates)
     assert isinstance(raised.value, ValueError)
 
 
 def test_obstacle_map_drops_the_target_and_keeps_only_the_band_for_the_footprint(room, room_map):
     assert room_map.floor_height == pytest.approx(np.percentile(room.points[:, 2], 1.0))
     assert room_map.sight_tree.n == int((~room.target_mask).sum())
-    expected = band_obstacles(room, room_map.floor_height)
-    assert len(room_map.footprint_points) == len(expected)  # floor points and the cube are not in it
+    expected = band_obstacles(room, room_map.floor_height)[:, :2]
+    kept = cKDTree(expected).query(room_map.footprint_points)[0]
+    assert kept.max() == 0.0  # band points only: not the floor's, not the cube's
+    assert cKDTree(room_map.footprint_points).query(expected)[0].max() <= FOOTPRINT_CELL * np.sqrt(2)
+    assert len(room_map.footprint_points) < len(expected) / 2  # a column of points is one obstacle
     np.testing.assert_allclose(room_map.bounds, [room.points[:, :2].min(0), room.points[:, :2].max(0)])
     by_index = ObstacleMap.from_scan(room.points, np.flatnonzero(room.target_mask), floor_height=0.0)
     assert by_index.sight_tree.n == room_map.sight_tree.n and by_index.floor_height == 0.0

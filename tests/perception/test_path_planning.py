@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from perception.body_planning import ObstacleMap, plan_body_poses
+from perception.body_planning import BODY_MARGIN, ObstacleMap, plan_body_poses
 from perception.geometry import planar_pose, yaw_of
-from perception.path_planning import CLEARANCE_HORIZON, NoPathError, OccupancyGrid, plan_path
+from perception.path_planning import CLEARANCE_HORIZON, NoPathError, OccupancyGrid, plan_path, stances_reachable
 from robot.interface import SPOT
 from tests.perception.planning_scene import box_points, room_points, scene, table_room
 
@@ -43,16 +43,39 @@ def route(start: np.ndarray, waypoints: list[np.ndarray], step: float = 0.01) ->
     return np.concatenate(pieces)
 
 
+def swept_points(obstacles: ObstacleMap, start: np.ndarray, waypoints: list[np.ndarray], margin: float) -> int:
+    """How many footprint-band points the body's rectangle, grown by ``margin``, passes over while it
+    moves through the waypoints as the simulated walk interpolates them (1 cm / 0.5 degree steps)."""
+    points, hits, previous = obstacles.footprint_points, 0, start
+    for waypoint in waypoints:
+        a, b = previous, waypoint
+        turn = np.angle(np.exp(1j * (yaw_of(b) - yaw_of(a))))
+        steps = int(max(np.linalg.norm(b[:2, 3] - a[:2, 3]) / 0.01, abs(turn) / 0.01)) + 1
+        for f in np.linspace(0.0, 1.0, steps + 1):
+            centre, yaw = (1 - f) * a[:2, 3] + f * b[:2, 3], yaw_of(a) + f * turn
+            local = (points - centre) @ np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+            hits += int(np.sum((np.abs(local[:, 0]) < SPOT.body_length / 2 + margin)
+                               & (np.abs(local[:, 1]) < SPOT.body_width / 2 + margin)))
+        previous = waypoint
+    return hits
+
+
 def test_the_path_walks_around_the_table_and_ends_exactly_at_the_goal(room_map):
-    waypoints = plan_path(START, BEHIND_TABLE, room_map, final_approach=0.0, clearance=0.1)
+    waypoints = plan_path(START, BEHIND_TABLE, room_map, final_approach=0.0)
 
     assert len(waypoints) >= 2 and np.array_equal(waypoints[-1], BEHIND_TABLE)
     along = route(START, waypoints)
     clearance = cKDTree(room_map.footprint_points).query(along)[0]
-    assert clearance.min() >= HALF_WIDTH + 0.1 - 0.05  # the preferred margin, up to the grid's cell
+    assert clearance.min() >= HALF_WIDTH + BODY_MARGIN
     length = np.linalg.norm(np.diff(along, axis=0), axis=1).sum()
-    assert 3.5 < length < 5.5  # straight through would be 3.5 m; around a corner of the table ~4.4 m
-    assert len({tuple(np.round(w[:2, 3], 6)) for w in waypoints}) <= 4  # a few straight segments
+    assert 3.5 < length < 6.0  # straight through would be 3.5 m; around a corner of the table ~4.4 m
+    assert len({tuple(np.round(w[:2, 3], 6)) for w in waypoints}) <= 8  # a few straight segments
+
+
+def test_every_turn_and_walk_keeps_the_margin_around_the_whole_body(room_map):
+    for start, goal in ((START, BEHIND_TABLE), (BEHIND_TABLE, START), (planar_pose(1.0, 6.0, 2.0, 0.52), START)):
+        waypoints = plan_path(start, goal, room_map)
+        assert swept_points(room_map, start, waypoints, BODY_MARGIN - 0.005) == 0
 
 
 def test_the_obstacle_map_of_body_planning_leads_to_the_best_body_pose(room, room_map):
@@ -169,9 +192,39 @@ def test_the_last_stretch_walks_straight_in_along_the_goal_heading(room_map):
 
 
 def test_a_body_too_close_to_turn_first_backs_straight_out(room_map):
-    facing_table = planar_pose(3.5, 3.1 - 0.5, np.pi / 2, 0.52)  # too close to turn: 0.5 < 0.6 m
+    facing_table = planar_pose(3.5, 3.1 - 0.62, np.pi / 2, 0.52)  # its front 7 cm from the table
     waypoints = plan_path(facing_table, planar_pose(1.0, 1.0, 0.0, 0.52), room_map)
 
     backed = waypoints[0]
     assert yaw_of(backed) == pytest.approx(np.pi / 2)  # same heading: reversing, not turning
     assert backed[1, 3] < facing_table[1, 3] and backed[0, 3] == pytest.approx(3.5)
+    assert swept_points(room_map, facing_table, waypoints[:1], 0.06) == 0  # keeps the 7 cm it had
+    assert swept_points(room_map, backed, waypoints[1:], BODY_MARGIN - 0.005) == 0
+
+
+def test_a_stance_in_a_gap_too_tight_to_turn_in_is_walked_into_sideways():
+    # A block 0.69 m in front of the stance's centre, the wall 0.76 m behind it: no turning in the gap.
+    gap = walled_room([((4.1, 2.5, 0.0), (5.55, 4.5, 1.0))])
+    stance = planar_pose(6.24, 3.5, np.pi, 0.52)
+
+    waypoints = plan_path(planar_pose(2.0, 1.0, 0.0, 0.52), stance, gap)
+
+    walk_in = waypoints[-2]
+    assert np.allclose(walk_in[:3, :3], stance[:3, :3])  # no turn on the way in
+    assert walk_in[0, 3] == pytest.approx(6.24) and abs(walk_in[1, 3] - 3.5) > 1.0  # sideways, out of the gap
+    assert swept_points(gap, planar_pose(2.0, 1.0, 0.0, 0.52), waypoints, BODY_MARGIN - 0.005) == 0
+    assert stances_reachable(OccupancyGrid.from_obstacles(gap), stance[None])[0]
+
+
+def test_stances_the_body_cannot_walk_into_are_found():
+    # A pen open only at its near end (y = 2), 0.9 m wide: the body can only back into it.
+    pen = walled_room([((3.0, 2.0, 0.0), (3.05, 5.0, 1.0)), ((3.95, 2.0, 0.0), (4.0, 5.0, 1.0)),
+                       ((3.0, 5.0, 0.0), (4.0, 5.05, 1.0))])
+    grid = OccupancyGrid.from_obstacles(pen)
+    facing_in, facing_out = planar_pose(3.5, 3.0, np.pi / 2, 0.52), planar_pose(3.5, 3.0, -np.pi / 2, 0.52)
+
+    assert stances_reachable(grid, np.stack([facing_in, facing_out])).tolist() == [True, False]
+    start = planar_pose(1.0, 1.0, 0.0, 0.52)
+    assert swept_points(pen, start, plan_path(start, facing_in, pen), BODY_MARGIN - 0.005) == 0
+    with pytest.raises(NoPathError, match="no safe way"):
+        plan_path(start, facing_out, pen)

@@ -191,7 +191,7 @@ def test_the_hand_camera_sees_an_item_only_in_an_open_drawer():
     view = inspection_pose(drawer.handle + 0.3 * drawer.axis, drawer.axis, 0.3)
     assert run(robot, robot.move_hand([view])).status is CommandStatus.SUCCEEDED
     robot.capture_hand()
-    assert robot.true_last_capture().pixel_counts().get(item.name, 0) == 0  # closed: hidden
+    assert robot.true_last_capture().pixel_counts.get(item.name, 0) == 0  # closed: hidden
     slide_drawer(world, DRAWER, 0.3)
     robot.capture_hand()
-    assert robot.true_last_capture().pixel_counts()[item.name] >= 1000  # open: the box has no lid
+    assert robot.true_last_capture().pixel_counts[item.name] >= 1000  # open: the box has no lid

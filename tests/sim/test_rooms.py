@@ -4,12 +4,17 @@ import numpy as np
 import open3d as o3d
 import pytest
 
+from perception.body_planning import ObstacleMap, plan_body_poses
+from perception.path_planning import OccupancyGrid, stances_reachable
 from robot.interface import GRIPPER_MAX_OPENING, SPOT
 from robot.sim import rooms
 from robot.sim.objects import OBJECT_KINDS, kinds_of, make_object
 from robot.sim.rooms import (
     CORRIDOR,
-    SPOT_TOP,
+    STANCE_BAND_TOP,
+    STANCE_CLEARANCE,
+    STANCE_RADII,
+    STANCE_REACH,
     START_CLEARANCE,
     PlacementMode,
     body_footprint,
@@ -17,6 +22,7 @@ from robot.sim.rooms import (
     generate_room,
     kind_for_query,
     point_polygon_distance,
+    prism_centre,
     spot_stances,
 )
 from robot.sim.world_model import Category, Difficulty
@@ -219,22 +225,78 @@ def test_the_start_pose_is_gravity_aligned_on_free_floor():
                 assert horizontal.min() >= START_CLEARANCE - 1e-6, f"start pose too close to {body.name}"
 
 
-def test_spot_can_stand_within_reach_of_every_target():
+def test_spot_can_stand_within_reach_of_every_target_but_not_under_a_table_top():
     for placement in Difficulty:
         for world in rooms_with(placement, 2):
             target = world.bodies[world.target]
-            stances = spot_stances(world, target.pose[:3, 3])
+            centre = prism_centre(body_footprint(target))
+            stances = spot_stances(world, centre, target=target.name)
             assert stances, f"room {world.seed}: no stance near the {target.label}"
-            stance = stances[0]
-            assert 0.65 - 1e-9 <= np.linalg.norm(stance[:2, 3] - target.pose[:2, 3]) <= 0.8 + 1e-9
-            to_spot = np.linalg.inv(stance)
-            for body in world.bodies.values():
-                if body.category is Category.STRUCTURE:
-                    continue
-                local = world_points(body) @ to_spot[:3, :3].T + to_spot[:3, 3]
-                low = local[:, 2] + SPOT.body_height < SPOT_TOP
-                inside = np.all(np.abs(local[:, :2]) < (SPOT.body_length / 2, SPOT.body_width / 2), axis=1)
-                assert not np.any(low & inside), f"room {world.seed}: a stance collides with {body.name}"
+            for stance in stances[::4]:
+                assert min(STANCE_RADII) - 1e-9 <= np.linalg.norm(stance[:2, 3] - centre[:2]) <= max(STANCE_RADII) + 1e-9
+                shoulder = stance[:3, :3] @ np.asarray(SPOT.shoulder) + stance[:3, 3]
+                assert np.linalg.norm(shoulder - centre) <= STANCE_REACH + 1e-9
+                to_spot = np.linalg.inv(stance)
+                for body in world.bodies.values():
+                    if body.category is Category.STRUCTURE:
+                        continue
+                    local = world_points(body) @ to_spot[:3, :3].T + to_spot[:3, 3]
+                    low = local[:, 2] + SPOT.body_height < STANCE_BAND_TOP
+                    half = np.array([SPOT.body_length / 2, SPOT.body_width / 2]) + STANCE_CLEARANCE - 1e-6
+                    inside = np.all(np.abs(local[:, :2]) < half, axis=1)
+                    assert not np.any(low & inside), f"room {world.seed}: a stance collides with {body.name}"
+
+
+def test_a_stance_must_see_the_target():
+    world = rooms_with(Difficulty.EASY, 1)[0]
+    target = world.bodies[world.target]
+    footprint = body_footprint(target)
+    centre = prism_centre(footprint)
+    assert spot_stances(world, centre, target=target.name)
+    (x0, y0), (x1, y1) = footprint.polygon.min(axis=0) - 0.03, footprint.polygon.max(axis=0) + 0.03
+    z0, z1 = footprint.z_range[0], footprint.z_range[1] + 0.03
+    walls = [((x0, y0, z0), (x1, y0 + 0.01, z1)), ((x0, y1 - 0.01, z0), (x1, y1, z1)),
+             ((x0, y0, z0), (x0 + 0.01, y1, z1)), ((x1 - 0.01, y0, z0), (x1, y1, z1)), ((x0, y0, z1), (x1, y1, z1 + 0.01))]
+    parts = [rooms.box_part(np.subtract(hi, lo), np.add(lo, hi) / 2, (0.5, 0.5, 0.5), f"side_{i}")
+             for i, (lo, hi) in enumerate(walls)]
+    world.bodies["cover"] = rooms.Body("cover", "cover", Category.FURNITURE, parts, np.eye(4))  # a box over it
+
+    assert spot_stances(world, centre) and not spot_stances(world, centre, target=target.name)
+
+
+def scan_points(world, spacing=0.03):
+    """What a scan of the room holds, roughly: every surface sampled about ``spacing`` apart (more
+    than a scanner sees, so the test is conservative), walls and floor inside the room only; and
+    which points are the target's."""
+    o3d.utility.random.seed(world.seed)
+    points, is_target = [], []
+    for body in world.bodies.values():
+        mesh = body.world_mesh()
+        sampled = np.asarray(mesh.sample_points_uniformly(max(200, int(mesh.get_surface_area() / spacing**2))).points)
+        if body.category is Category.STRUCTURE:
+            sampled = sampled[np.all((sampled >= world.bounds[0] - 0.005) & (sampled <= world.bounds[1] + 0.005), axis=1)]
+        points.append(sampled)
+        is_target.append(np.full(len(sampled), body.name == world.target))
+    return np.concatenate(points), np.concatenate(is_target)
+
+
+@pytest.mark.parametrize("seed", range(18))
+def test_every_target_can_be_fetched_from_a_pose_the_body_planner_accepts(seed):
+    """The bench's rooms (seed s has the s % 9-th object x placement cell): the body planner finds a
+    stance it can walk into (perception.path_planning) with the target within the arm's reach."""
+    levels = list(Difficulty)
+    world = generate_room(seed, object_difficulty=levels[seed % 9 // 3], placement=levels[seed % 3])
+    points, is_target = scan_points(world)
+    obstacles = ObstacleMap.from_scan(points, exclude=is_target)
+
+    candidates = plan_body_poses(points[is_target], obstacles)
+
+    poses = np.stack([c.pose for c in candidates])
+    walkable = poses[stances_reachable(OccupancyGrid.from_obstacles(obstacles), poses)]
+    assert len(walkable), f"room {seed}: the body cannot walk into any of {len(poses)} valid poses"
+    shoulders = walkable[:, :3, :3] @ np.asarray(SPOT.shoulder) + walkable[:, :3, 3]
+    reach = np.linalg.norm(shoulders - points[is_target].mean(axis=0), axis=1).min()
+    assert reach <= STANCE_REACH, f"room {seed}: the nearest walkable pose is {reach:.2f} m from the target"
 
 
 def test_furniture_builders_are_a_hook(monkeypatch):

@@ -60,16 +60,17 @@ def _knob(scene: Scene, x: float, z: float, size: float = 0.03, proud: float = 0
     scene.handle_centres.append(np.array([x, FRONT_Y - proud, z]))
 
 
-def cabinet(handles=("bar", "bar", "knob"), *, cup_drawer: int | None = None) -> Scene:
-    """A 0.84 x 0.96 m cabinet with three 0.8 m wide drawers (1 cm gaps) in front of a wall on a floor;
-    drawer i (from the bottom) has the handle ``handles[i]`` ("bar", "knob" or "none"); ``cup_drawer``
-    gets a 12 x 4 cm, 1.8 cm deep recessed cup handle instead."""
+def cabinet(handles=("bar", "bar", "knob"), *, cup_drawer: int | None = None, gap: float = 0.01) -> Scene:
+    """A 0.84 x 0.96 m cabinet with three 0.8 m wide drawers (``gap`` metres apart) in front of a wall on a
+    floor; drawer i (from the bottom) has the handle ``handles[i]`` ("bar", "knob" or "none");
+    ``cup_drawer`` gets a 12 x 4 cm, 1.8 cm deep recessed cup handle instead."""
     scene = Scene(cuboids=[
         Cuboid((-3.0, -3.0, -0.02), (3.0, 1.0, 0.0), (120, 110, 100)),  # floor
         Cuboid((-3.0, 0.6, 0.0), (3.0, 0.62, 2.5), (230, 230, 220)),  # wall
         Cuboid((-0.42, 0.0, 0.02), (0.42, 0.55, 0.98), (180, 150, 110)),  # carcass
     ])
-    rows = [(0.04, 0.33), (0.34, 0.63), (0.64, 0.96)]
+    height = (0.92 - 2 * gap) / 3
+    rows = [(0.04 + i * (height + gap), 0.04 + i * (height + gap) + height) for i in range(3)]
     for index, ((z0, z1), kind) in enumerate(zip(rows, handles)):
         x0, x1, zc, x = -0.4, 0.4, 0.5 * (z0 + z1), 0.0
         scene.fronts.append((np.array([x0, FRONT_Y, z0]), np.array([x1, FRONT_Y, z1])))

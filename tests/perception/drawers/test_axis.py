@@ -160,3 +160,17 @@ def test_combined_confidence_is_a_noisy_or():
     assert combined_confidence([0.5, 0.5]) == pytest.approx(0.75)
     assert combined_confidence([0.9]) == pytest.approx(0.9)
     assert combined_confidence([]) == 0.0
+
+
+def test_refitting_to_the_tight_inliers_ignores_a_strip_standing_a_little_proud_of_the_front():
+    normal = unit(np.array([0.1, -1.0, 0.15]))
+    point = np.array([0.0, 0.0, 0.6])
+    front = render_plane(normal, point, POSE, noise=0.003, seed=1)
+    board = render_plane(normal, point + 0.025 * normal, POSE, noise=0.003, seed=2)  # 2.5 cm proud
+    depth = front.depth.copy()
+    depth[150:200, 200:440] = board.depth[150:200, 200:440]  # a top board's edge across the box's top
+    capture = type(front)(front.color, depth, K, POSE, 0.0, True)
+    refined = drawer_axis(capture, (200, 150, 440, 330), None)
+    reference = drawer_axis(capture, (200, 150, 440, 330), None, refine_distance=None)
+    assert angle_deg(refined.normal, normal) < 0.5
+    assert angle_deg(reference.normal, normal) > 2 * angle_deg(refined.normal, normal)

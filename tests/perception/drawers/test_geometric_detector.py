@@ -1,5 +1,6 @@
 """The geometric RGB-D drawer detector on ray-cast cabinets (3 drawers, 1 cm gaps, 3 cm bar handles, a knob)."""
 
+import cv2
 import numpy as np
 import pytest
 
@@ -11,7 +12,9 @@ from perception.drawers import (
     match_handles_to_drawers,
 )
 
-from .scenes import OUT_OF_CABINET, cabinet, camera_pose, image_box, iou, render, wall_only
+from perception.geometry import invert, project, transform_points
+
+from .scenes import FRONT_Y, INTRINSICS, Cuboid, OUT_OF_CABINET, cabinet, camera_pose, image_box, iou, render, wall_only
 
 FRONTAL = camera_pose(eye=(0.15, -1.5, 1.0))
 OBLIQUE = camera_pose(eye=(0.8, -1.3, 1.1))  # 30 degrees to the side, looking down
@@ -76,9 +79,30 @@ def test_a_front_without_a_handle_is_only_reported_as_a_bare_front():
     assert len(split(bare)[0]) == 3 and max(iou(d.box, middle) for d in split(bare)[0]) > 0.95
 
 
+def test_dark_seams_in_colour_split_fronts_that_depth_cannot():
+    scene = cabinet(gap=0.0)  # fronts touching: no seam in depth
+    capture = render(scene, FRONTAL)
+    color = capture.color.copy()
+    for lower, upper in zip(scene.fronts, scene.fronts[1:]):  # a shadow line along each joint
+        ends = project(INTRINSICS, transform_points(invert(FRONTAL), np.array(
+            [[lower[0][0], FRONT_Y, lower[1][2]], [lower[1][0], FRONT_Y, upper[0][2]]])))
+        cv2.line(color, *[tuple(int(round(c)) for c in end) for end in ends], (60, 50, 40), 2)
+    shaded = type(capture)(color, capture.depth, INTRINSICS, FRONTAL, 0.0, True)
+    assert len(split(GeometricDrawerDetector().detect(shaded))[0]) == 3
+    depth_only = GeometricDrawerDetector(GeometricDetectorConfig(seam_contrast=None))
+    assert len(split(depth_only.detect(shaded))[0]) == 1  # one front, 0.8 x 0.92 m, holding all three handles
+
+
 def test_a_bare_wall_and_floor_give_nothing():
     capture = render(wall_only(), camera_pose(eye=(0.1, -1.4, 0.9)), noise=0.003, dropout=0.02)
     assert GeometricDrawerDetector().detect(capture) == []
+
+
+def test_a_handle_on_no_front_is_not_reported():
+    scene = wall_only()
+    scene.cuboids.append(Cuboid((-0.12, 0.57, 0.9), (0.12, 0.582, 0.912)))  # a towel bar 3 cm off the wall
+    capture = render(scene, camera_pose(eye=(0.1, -0.8, 1.0), target=(0.0, 0.6, 0.9)))
+    assert GeometricDrawerDetector(GeometricDetectorConfig(bare_fronts=True)).detect(capture) == []
 
 
 def test_no_depth_gives_nothing(frontal):
