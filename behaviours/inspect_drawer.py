@@ -16,11 +16,13 @@ from perception.viewpoints import inspection_pose
 
 @dataclass(frozen=True)
 class Finding:
-    """The object seen in a drawer: which drawer, the object's 3D position, the detector's score."""
+    """The object seen in a drawer: which drawer (its handle, closed), where the object lies with
+    the drawer closed, where it was seen with the drawer open, and the detector's score."""
 
     query: str
     drawer_handle: np.ndarray
     position: np.ndarray
+    seen_at: np.ndarray
     score: float
 
     def describe(self) -> str:
@@ -67,11 +69,12 @@ class InspectDrawer(Skill):
             self.recorder.boxes2d("world/hand_camera/color/inspection", np.array([d.box for d in detections]),
                                   labels=[f"{d.query} {d.score:.2f}" for d in detections])
         for detection in detections:
-            position = object_position(capture, detection.box)
-            if position is not None:
-                finding = Finding(query, drawer.handle_position.copy(), position, detection.score)
+            seen_at = object_position(capture, detection.box)
+            if seen_at is not None:
+                position = seen_at - opening * drawer.axis  # where it rests once the drawer is shut
+                finding = Finding(query, drawer.handle_position.copy(), position, seen_at, detection.score)
                 self.write("finding", finding)
-                self.recorder.points("world/finding", position[None], colors=[255, 220, 0], radii=0.03)
+                self.recorder.points("world/finding", seen_at[None], colors=[255, 220, 0], radii=0.03)
                 self.feedback_message = f"saw '{query}' (score {detection.score:.2f})"
                 return
         self.feedback_message = f"no '{query}' in this drawer"

@@ -13,7 +13,7 @@ class LocalizeCabinets(Skill):
     """Writes every mask similar enough to a word for cabinets; fails when there is none."""
 
     def __init__(self, name: str = "localize cabinets", *, words: tuple[str, ...] = CABINET_WORDS,
-                 threshold: float = 0.6, scan_key: str = keys.SCAN,
+                 threshold: float = 0.8, scan_key: str = keys.SCAN,
                  cabinets_key: str = keys.CABINETS):
         super().__init__(name, reads={"scan": scan_key}, writes={"cabinets": cabinets_key})
         self.words, self.threshold = words, threshold

@@ -14,6 +14,7 @@ from robot.interface import GRIPPER_MAX_OPENING, SPOT
 PREGRASP_BACKOFF = 0.12  # metres behind the grasp along its approach direction
 APPROACH_START = APPROACH_DISTANCE  # where the straight-in approach starts, and where a failed grasp backs off to
 LOOK_HEIGHT, LOOK_EXTENSION = 0.45, 0.25  # hand camera above the body origin, ahead of the shoulder (m)
+TRANSIT_STEP = 0.05  # the hand first changes height in front of the body when it must move more than this
 MIN_AGREEMENT = 0.6  # of the hand camera's points near the object that must lie on the scan once shifted
 
 
@@ -60,7 +61,8 @@ class GraspObject(Skill):
         retreat = offset_along_approach(grasp, -APPROACH_START)
         yield self.robot.set_gripper(min(GRIPPER_MAX_OPENING, choice.grasp_width))
         try:
-            yield self.robot.move_hand([retreat, offset_along_approach(grasp, -PREGRASP_BACKOFF), grasp])
+            yield self.robot.move_hand([*self._transit(retreat), retreat,
+                                        offset_along_approach(grasp, -PREGRASP_BACKOFF), grasp])
             yield self.robot.set_gripper(0.0)
             if not self.robot.state().holding:
                 self.write("lost", True)
@@ -79,6 +81,16 @@ class GraspObject(Skill):
             raise SkillFailure("the object slipped out of the gripper while lifting it out")
         shift = f", shifted {100 * np.linalg.norm(offset):.1f} cm to where it was seen" if offset.any() else ""
         self.feedback_message = f"holding the object (grasp {choice.grasp_index}{shift})"
+
+    def _transit(self, retreat: np.ndarray) -> list[np.ndarray]:
+        """Waypoints from the hand (stowed, in front of the body) to the approach's start: first up or
+        down to its height there, so the hand does not cut through the edge of the furniture."""
+        hand = self.robot.state().hand_pose
+        if abs(hand[2, 3] - retreat[2, 3]) < TRANSIT_STEP:
+            return []
+        level = retreat.copy()
+        level[:2, 3] = hand[:2, 3]
+        return [level]
 
     def _seen_offset(self, target, scan):
         """How far from its scan position the hand camera sees the object's neighbourhood (zero when

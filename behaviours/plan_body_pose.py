@@ -8,13 +8,13 @@ from behaviours import keys
 from behaviours.fetch_plan import FetchPlan
 from behaviours.skill import Compute, Skill
 from perception.body_planning import GRASP_PER_RING, GRASP_RADII, ObstacleMap, plan_body_poses
-from perception.joint_optimisation import JointWeights, joint_scores
+from perception.joint_optimisation import JointWeights, joint_scores, rule_out_blocked_hand_paths
 from perception.path_planning import OccupancyGrid, stances_reachable
 
 
 def _plan(target, grasps, scan, weights: JointWeights, radii, per_ring):
     """Body candidates (obstacles = the scan without the object) the body can walk into, unless it
-    can walk into none of them, and the joint-score plan."""
+    can walk into none of them, and the joint-score plan, its best pairs' hand paths checked."""
     obstacles = ObstacleMap.from_scan(scan.points, exclude=target.point_indices)
     candidates = plan_body_poses(target.points, obstacles, radii=radii, per_ring=per_ring,
                                  weights=weights)
@@ -24,12 +24,14 @@ def _plan(target, grasps, scan, weights: JointWeights, radii, per_ring):
     body_poses = np.stack([c.pose for c in candidates])
     scores = joint_scores(grasps.scores, grasps.approaches, grasps.translations, body_poses,
                           np.array([c.score for c in candidates]), target.centroid, weights)
+    scores = rule_out_blocked_hand_paths(scores, body_poses, grasps.poses, obstacles.sight_tree)
     return candidates, FetchPlan(scores, body_poses, grasps.poses, grasps.widths)
 
 
 class PlanBodyPose(Skill):
-    """Rings of body poses around the target (inside the scan, line of sight, footprint free),
-    scored by obstacle and target distance, then ranked jointly with the grasps (paper eq. 1)."""
+    """Rings of body poses around the target (inside the scan, line of sight, footprint free, one
+    the body can walk into), scored by obstacle and target distance, then ranked jointly with the
+    grasps (paper eq. 1); the best pairs whose arm motion would hit the scan are ruled out."""
 
     def __init__(self, name: str = "plan body pose", *, weights: JointWeights = JointWeights(),
                  radii: tuple[float, ...] = GRASP_RADII, per_ring: int = GRASP_PER_RING,

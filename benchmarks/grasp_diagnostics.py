@@ -122,11 +122,14 @@ def fingerprint(world) -> str:
     return digest.hexdigest()[:12]
 
 
-def target_points(folder: Path, target: str) -> tuple[np.ndarray, np.ndarray]:
-    """The target's scan points (from the ground truth) and the whole scan."""
+def target_points(folder: Path, target: str, mask: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """The target's scan points (from the ground truth, or its instance mask with the simulated
+    segmentation's missed patch and merged neighbour, as the mission sees it) and the whole scan."""
     scan = load_scan(folder)
     truth = json.loads((folder / "ground_truth" / "instances.json").read_text())
     instance = next(i for i, record in enumerate(truth["instances"]) if record["body"] == target)
+    if mask:
+        return scan.mask_points(truth["instances"][instance]["mask"]), scan.points
     ids = np.load(folder / "ground_truth" / "instance_ids.npy")
     return scan.points[ids == instance], scan.points
 
@@ -144,6 +147,7 @@ def main() -> None:
     parser.add_argument("--kinds", default=",".join(OBJECT_KINDS), help="comma-separated labels")
     parser.add_argument("--placements", default="easy,medium,hard")
     parser.add_argument("--offset", type=float, default=0.01, help="hand shift for the robustness column (m)")
+    parser.add_argument("--mask", action="store_true", help="the target's instance mask, not its true points")
     args = parser.parse_args()
     sampler, encoder = AntipodalSampler(), HashEncoder()
     directions = [np.array(d, dtype=float) * args.offset for d in ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0))]
@@ -157,7 +161,7 @@ def main() -> None:
                 site = simulated_site(seed, query=label, placement=Difficulty(placement), scans_dir=SCANS / room,
                                       text_encoder=encoder, noise=False)
                 world = site.world
-                points, scene = target_points(site.scan_folder, world.target)
+                points, scene = target_points(site.scan_folder, world.target, args.mask)
                 begin = time.perf_counter()
                 grasps = sampler.estimate(points, scene)
                 seconds = time.perf_counter() - begin

@@ -39,8 +39,13 @@ SCORE_WEIGHTS = {"antipodality": 0.4, "centrality": 0.2, "support": 0.25, "width
 
 _MIN_VIEW_ANGLE_SINE = 0.5
 """A view proposes a grasp only if its direction is at least 30 degrees off the closing axis."""
-_SUPPORT_WINDOW = (0.03, 0.02)
-"""The support is looked for this far below and above the object's lowest points (m)."""
+_SUPPORT_WINDOW = 0.05
+"""The support is looked for this far around the object's low points (m) ..."""
+_SUPPORT_MARGIN = 0.1
+"""... under the object's footprint grown by this much (m)."""
+_SKIRT_FRACTION, _SKIRT_REACH = 0.3, 0.015
+"""A mask's points in the support's band are its support's (a merged ring of table) when at least
+this fraction of the object stands above the band and they lie this far (m) from all of it."""
 _SUPPORT_PEAK = 0.25
 """The support is the highest level holding at least this fraction of the densest level's points
 (not, say, the underside of the table top, which may show more points)."""
@@ -136,40 +141,57 @@ class SupportPlane:
 
 def find_support(object_points: np.ndarray, obstacles: np.ndarray, noise: float = 0.0) -> SupportPlane | None:
     """The horizontal surface the object rests on, from scene points under and around its footprint
-    just below its lowest points; None when no such surface shows in the scene.
+    near the bottom of the object; None when no such surface shows in the scene.
 
     A horizontal surface piles its points up at one height: the support is the highest such level
-    there (see :data:`_SUPPORT_PEAK`), refined by the mean of the points within the band: four times
-    their spread, at least 4 mm.
+    (see :data:`_SUPPORT_PEAK`) from :data:`_SUPPORT_WINDOW` below the object's low points (their
+    10th percentile) up to its median height, or that window above its low points if lower (a mask
+    that took in some of the table, a neighbour's top, must not mislead it); refined by the median
+    of the points near it; its band is four times their robust spread (or the noise), at least 4 mm.
     """
     object_points = check_points("object_points", object_points, min_count=1)
     obstacles = check_points("obstacles", obstacles)
-    lowest = float(np.percentile(object_points[:, 2], 1.0))
-    below, above = _SUPPORT_WINDOW
-    low = object_points[:, :2].min(axis=0) - below
-    high = object_points[:, :2].max(axis=0) + below
+    window = max(4.0 * noise, 0.006)
+    bottom, middle = np.percentile(object_points[:, 2], [10.0, 50.0])
+    ceiling = min(middle, bottom + _SUPPORT_WINDOW) + window
+    low = object_points[:, :2].min(axis=0) - _SUPPORT_MARGIN
+    high = object_points[:, :2].max(axis=0) + _SUPPORT_MARGIN
     near = obstacles[
         np.all((obstacles[:, :2] >= low) & (obstacles[:, :2] <= high), axis=1)
-        & (obstacles[:, 2] >= lowest - below)
-        & (obstacles[:, 2] <= lowest + above)
+        & (obstacles[:, 2] >= bottom - _SUPPORT_WINDOW)
+        & (obstacles[:, 2] <= ceiling)
     ]
     if len(near) < _SUPPORT_MIN_POINTS:
         return None
-    bins = np.arange(lowest - below, lowest + above + 0.002, 0.002)
-    counts, edges = np.histogram(near[:, 2], bins=bins)
+    counts, edges = np.histogram(near[:, 2], bins=np.arange(bottom - _SUPPORT_WINDOW, ceiling + 0.002, 0.002))
     counts = np.convolve(counts, np.ones(3), mode="same")
     level = np.flatnonzero(counts >= max(_SUPPORT_PEAK * counts.max(), _SUPPORT_MIN_POINTS))
     if len(level) == 0:
         return None
     height = float(edges[level[-1]] + 0.001)
-    band = max(4.0 * noise, 0.004)
-    for _ in range(3):
-        level = near[np.abs(near[:, 2] - height) <= band, 2]
+    for _ in range(2):
+        level = near[np.abs(near[:, 2] - height) <= window, 2]
         if len(level) < _SUPPORT_MIN_POINTS:
             return None
-        height = float(level.mean())
-        band = max(4.0 * float(level.std()), 4.0 * noise, 0.004)
+        height = float(np.median(level))
+    spread = 1.4826 * float(np.median(np.abs(level - height)))  # robust to the object's own stray points
+    band = max(4.0 * spread, 4.0 * noise, 0.004)
     return SupportPlane(height, band)
+
+
+def off_support(points: np.ndarray, support: SupportPlane) -> np.ndarray:
+    """Which object points are the object's, not its support's: none lies below the support's band,
+    and when most of the object stands above the band, a point in the band counts only near (in
+    the floor plane) a point above it. A segmentation mask often takes in a ring of the table."""
+    keep = points[:, 2] >= support.height - support.band
+    above = points[:, 2] > support.height + support.band
+    if above.sum() < _SKIRT_FRACTION * keep.sum() or above.sum() < 3:
+        return keep
+    band = np.flatnonzero(keep & ~above)
+    if len(band):
+        distance, _ = cKDTree(points[above, :2]).query(points[band, :2], distance_upper_bound=_SKIRT_REACH)
+        keep[band[~np.isfinite(distance)]] = False
+    return keep
 
 
 @dataclass(frozen=True)
@@ -261,11 +283,16 @@ class AntipodalSampler:
         rng = np.random.default_rng(self.seed)
         tree = cKDTree(points)
         normals, density, noise = _normals(points, tree, self.normal_neighbours)
-        tolerance = max(self.contact_tolerance, self.noise_tolerance * noise)
         obstacles = scene_around_object(scene, points, margin=self.gripper.extent(self.depths))
         support = find_support(points, obstacles, noise)
         if support is not None:  # the support is checked as a plane, not as its noisy points
             obstacles = obstacles[np.abs(obstacles[:, 2] - support.height) > support.band]
+            mine = off_support(points, support)
+            if not mine.all() and mine.sum() >= self.normal_neighbours:
+                points = points[mine]
+                tree = cKDTree(points)
+                normals, density, noise = _normals(points, tree, self.normal_neighbours)
+        tolerance = max(self.contact_tolerance, self.noise_tolerance * noise)
         pairs = [self._contact_pairs(points, tree, normals, density, tolerance, rng)]
         if support is not None and self.outline_samples:
             pairs.append(self._outline_pairs(points, support, tolerance, rng))

@@ -2,7 +2,8 @@
 
 s = s_grasp + lambda_body * s_body + lambda_align * tanh(T * unit(robot->target) . unit(approach)),
 over every (body pose, grasp) pair, with pairs the arm cannot execute set to -inf. ``best_pairs``
-ranks the pairs so a mission can fall back to the next one after a failure.
+ranks the pairs so a mission can fall back to the next one after a failure; ``rule_out_blocked_hand_paths``
+then checks the best pairs' hand paths (stowed hand -> approach start -> grasp) against the scan.
 """
 
 from __future__ import annotations
@@ -12,7 +13,10 @@ from typing import Iterable, NamedTuple
 
 import numpy as np
 
+from scipy.spatial import cKDTree
+
 from perception.geometry import unit
+from perception.grasps import APPROACH_DISTANCE
 from robot.interface import SPOT
 
 
@@ -69,10 +73,12 @@ def joint_scores(
     shoulder: tuple[float, float, float] = SPOT.shoulder,
     behind_tolerance: float = 0.1,
     max_upward: float = 0.3,
+    approach_distance: float = APPROACH_DISTANCE,
 ) -> np.ndarray:
     """(B, K) joint scores of every body pose with every grasp; infeasible pairs are -inf.
 
-    A pair is infeasible when the grasp position is farther than ``reach`` from that body's shoulder
+    A pair is infeasible when the grasp position, or the start of its straight approach
+    ``approach_distance`` back along the approach, is farther than ``reach`` from that body's shoulder
     (``shoulder`` in the body frame), when the grasp approaches from behind the robot:
     cos(robot->target, approach) < -``behind_tolerance``, or from below: the approach's upward
     component exceeds ``max_upward`` (the arm reaches down or across, never up from the floor).
@@ -96,7 +102,9 @@ def joint_scores(
         + weights.lambda_align * np.tanh(weights.temperature * alignment)
     )
     shoulders = body_poses[:, :3, :3] @ np.asarray(shoulder, dtype=float) + body_poses[:, :3, 3]
-    distance = np.linalg.norm(shoulders[:, None, :] - grasp_positions[None, :, :], axis=2)
+    starts = grasp_positions - approach_distance * unit(grasp_approach)
+    distance = np.maximum(np.linalg.norm(shoulders[:, None, :] - grasp_positions[None, :, :], axis=2),
+                          np.linalg.norm(shoulders[:, None, :] - starts[None, :, :], axis=2))
     upward = grasp_approach[:, 2] / np.linalg.norm(grasp_approach, axis=1)
     feasible = (distance <= reach) & (alignment >= -behind_tolerance) & (upward <= max_upward)[None, :]
     return np.where(feasible, scores, -np.inf)
@@ -137,3 +145,73 @@ def best_pairs(
     order = flat[np.argsort(-scores.ravel()[flat], kind="stable")][:limit]
     bodies, grasps = np.unravel_index(order, scores.shape)
     return [ScoredPair(int(b), int(k), float(scores[b, k])) for b, k in zip(bodies, grasps)]
+
+
+@dataclass(frozen=True)
+class HandBox:
+    """A box around Spot's gripper in the hand frame (metres): from ``behind`` the tool centre point
+    (the palm) to ``ahead`` of it (the finger tips), ``half_width`` across the palm, ``half_height``."""
+
+    behind: float = 0.15
+    ahead: float = 0.01
+    half_width: float = 0.1
+    half_height: float = 0.035
+
+
+def hand_path(body_pose: np.ndarray, grasp_pose: np.ndarray, *, approach_distance: float = APPROACH_DISTANCE,
+              pregrasp: float = 0.12, stowed_hand=SPOT.stowed_hand, step: float = 0.02) -> np.ndarray:
+    """Hand poses (N, 4, 4), ``step`` apart, of the way the fetch grasp takes the hand to a grasp
+    before its last ``pregrasp`` metres: from the stowed hand in front of the body, up or down to the
+    height of the approach's start, across to it, then straight in along the approach; every pose
+    has the grasp's orientation."""
+    grasp_pose = np.asarray(grasp_pose, dtype=float)
+    approach = grasp_pose[:3, 0] / np.linalg.norm(grasp_pose[:3, 0])
+    start = grasp_pose[:3, 3] - approach_distance * approach
+    stowed = body_pose[:3, :3] @ np.asarray(stowed_hand, dtype=float) + body_pose[:3, 3]
+    corners = [stowed, np.array([stowed[0], stowed[1], start[2]]), start,
+               grasp_pose[:3, 3] - pregrasp * approach]
+    positions = [stowed[None]]
+    for a, b in zip(corners[:-1], corners[1:]):
+        count = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        positions.append(a + np.linspace(0.0, 1.0, count + 1)[1:, None] * (b - a))
+    positions = np.concatenate(positions)
+    poses = np.repeat(grasp_pose[None], len(positions), axis=0)
+    poses[:, :3, 3] = positions
+    return poses
+
+
+def hand_path_clear(body_pose: np.ndarray, grasp_pose: np.ndarray, obstacles: cKDTree, *,
+                    hand: HandBox = HandBox(), clearance: float = 0.01, **path) -> bool:
+    """Whether the hand's box (grown by ``clearance``) meets none of the ``obstacles`` points (a 3D
+    KD-tree of the scan without the target) anywhere along :func:`hand_path`."""
+    poses = hand_path(body_pose, grasp_pose, **path)
+    low = np.array([-hand.behind, -hand.half_width, -hand.half_height]) - clearance
+    high = np.array([hand.ahead, hand.half_width, hand.half_height]) + clearance
+    middle = (low + high) / 2
+    centres = poses[:, :3, :3] @ middle + poses[:, :3, 3]
+    near = obstacles.query_ball_point(centres, float(np.linalg.norm(high - middle)))
+    counts = np.fromiter((len(n) for n in near), dtype=int, count=len(poses))
+    if counts.sum() == 0:
+        return True
+    owner = np.repeat(np.arange(len(poses)), counts)
+    points = obstacles.data[np.concatenate(near).astype(int)]
+    local = np.einsum("nji,nj->ni", poses[owner, :3, :3], points - poses[owner, :3, 3])
+    return not np.any(np.all((local >= low) & (local <= high), axis=1))
+
+
+def rule_out_blocked_hand_paths(scores: np.ndarray, body_poses: np.ndarray, grasp_poses: np.ndarray,
+                                obstacles: cKDTree, *, wanted: int = 12, limit: int = 80,
+                                **check) -> np.ndarray:
+    """``scores`` (B, K) with the best pairs whose hand path is blocked (:func:`hand_path_clear`) set
+    to -inf: pairs are checked best first until ``wanted`` are clear or ``limit`` were checked, so a
+    mission's first tries are pairs whose arm motion is free; pairs further down are left unchecked."""
+    scores = np.array(scores, dtype=float)
+    clear = 0
+    for pair in best_pairs(scores, limit=limit):
+        if clear >= wanted:
+            break
+        if hand_path_clear(body_poses[pair.body], grasp_poses[pair.grasp], obstacles, **check):
+            clear += 1
+        else:
+            scores[pair.body, pair.grasp] = -np.inf
+    return scores

@@ -4,10 +4,11 @@ A grid of clearances (distance from each cell to the nearest footprint-band obst
 scan's edge) is searched with Dijkstra (scipy): cells closer than the body's half width plus the
 margin are blocked, cells where the body could not turn on the spot cost more. The cell path is cut
 to a few straight segments whose corners lie where the body can turn. The body walks forwards
-along each segment and turns on the spot between them; it reverses out first when it stands too
-close to something to turn, and walks the last stretch straight in along the goal's heading.
-Every turn and walk of the result is then checked against the footprint-band points with the
-body's rectangle grown by the margin, so the plan holds for the body, not just its centre line.
+along each segment and turns on the spot between them; it steps straight out first (back, forth or
+sideways) when it stands too close to something to turn, and walks the last stretch straight in,
+forwards along the goal's heading or sideways into a gap too tight to turn in. Every turn and walk
+of the result is then checked against the footprint-band points with the body's rectangle grown
+by the margin, so the plan holds for the body, not just its centre line.
 """
 
 from __future__ import annotations
@@ -132,11 +133,6 @@ class _Body:
         return _Body(self.half_length + margin, self.half_width + margin)
 
 
-def turn_radius(geometry: SpotGeometry = SPOT, margin: float = 0.0) -> float:
-    """Clearance the body (grown by ``margin``) needs to turn on the spot: half its diagonal."""
-    return _Body.of(geometry, margin).turn_clearance
-
-
 def _sweep_poses(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Planar poses (K, 3: x, y, yaw) from ``a`` to ``b`` (x, y, yaw), the way the body moves: position
     and heading linearly, the heading the short way round; at most SWEEP_STEP / SWEEP_ANGLE_STEP apart."""
@@ -171,13 +167,13 @@ def _planar(pose: np.ndarray) -> np.ndarray:
     return np.array([pose[0, 3], pose[1, 3], yaw_of(pose)])
 
 
-def move_is_free(grid: OccupancyGrid, a: np.ndarray, b: np.ndarray, body: _Body) -> bool:
+def _move_is_free(grid: OccupancyGrid, a: np.ndarray, b: np.ndarray, body: _Body) -> bool:
     """Whether the body's rectangle stays clear of every obstacle point while moving from pose ``a``
     to pose ``b`` (4x4) as the walk interpolates them."""
     return bool(_footprints_free(grid, _sweep_poses(_planar(a), _planar(b)), body).all())
 
 
-def footprint_slack(grid: OccupancyGrid, pose: np.ndarray, body: _Body, horizon: float = 0.5) -> float:
+def _footprint_slack(grid: OccupancyGrid, pose: np.ndarray, body: _Body, horizon: float = 0.5) -> float:
     """How far the rectangle at ``pose`` could grow on every side before it holds an obstacle point
     (metres, capped at ``horizon``; negative when a point lies inside it)."""
     centre = pose[:2, 3]
@@ -258,7 +254,7 @@ def _turnable(grid: OccupancyGrid, xy: np.ndarray, body: _Body) -> np.ndarray:
     return grid.clearance_at(xy) >= body.turn_clearance
 
 
-def _straight_line(pose: np.ndarray, distances: np.ndarray, direction: float = 0.0) -> np.ndarray:
+def _straight_line(pose: np.ndarray, distances: np.ndarray, direction: float) -> np.ndarray:
     """Planar poses (K, 3) ``distances`` (K,) metres from ``pose`` towards ``direction`` (radians from
     its heading: 0 forwards, pi / 2 to its left), all with ``pose``'s heading."""
     x, y, yaw = _planar(pose)
@@ -305,30 +301,25 @@ def _approach_starts(grid: OccupancyGrid, goal_pose: np.ndarray, distance: float
     of each kind first. Empty when ``distance`` is 0."""
     if distance <= 0:
         return []
-    steps = np.arange(0.0, distance + 1.01, 0.1)  # from the goal outwards
-    behind = np.concatenate([steps[steps >= distance - 1e-9], steps[(steps < distance - 1e-9) & (steps > 0)][::-1]])
-    lines = [(_straight_line(goal_pose, steps, np.pi), behind)]
-    sideways = np.arange(0.0, 2.01, 0.1)
-    lines += [(_straight_line(goal_pose, sideways, side), sideways[3:]) for side in _SIDEWAYS]
+    steps = np.arange(0.0, distance + 1.01, 0.1)  # from the goal outwards, 0.1 m apart
+    first = int(np.ceil(distance / 0.1 - 1e-9))
+    lines = [(_straight_line(goal_pose, steps, np.pi), [*range(first, len(steps)), *range(first - 1, 0, -1)])]
+    lines += [(_straight_line(goal_pose, np.arange(0.0, 2.01, 0.1), side), range(3, 21)) for side in _SIDEWAYS]
     turnable, other = [], []
-    for line, wanted in lines:
-        free = _free_prefix(grid, line, body)
-        can_turn = _turnable(grid, line[:, :2], body)
-        for d in wanted:
-            i = int(np.argmin(np.abs(np.linalg.norm(line[:, :2] - line[0, :2], axis=1) - d)))
+    for line, order in lines:
+        free, can_turn = _free_prefix(grid, line, body), _turnable(grid, line[:, :2], body)
+        for i in order:
             if free[i]:
                 (turnable if can_turn[i] else other).append(_pose_of(line[i], goal_pose))
-    return (turnable[:count] + other)[:count]
+    return (turnable + other)[:count]
 
 
 def _free_slide(local: np.ndarray, direction: float, body: _Body) -> float:
-    """How far the rectangle slides from the origin towards ``direction`` (0 forwards, pi backwards,
-    +-pi / 2 sideways) before it meets one of the points ``local`` (P, 2, in its own frame)."""
+    """How far the rectangle slides from the origin towards ``direction`` (pi: backwards, +-pi / 2:
+    sideways) before it meets one of the points ``local`` (P, 2, in its own frame)."""
     x, y = local[:, 0], local[:, 1]
     if np.isclose(abs(direction), np.pi):
         gaps = -x[(np.abs(y) <= body.half_width) & (x < -body.half_length)] - body.half_length
-    elif np.isclose(direction, 0.0):
-        gaps = x[(np.abs(y) <= body.half_width) & (x > body.half_length)] - body.half_length
     else:
         side = np.sign(direction)
         gaps = side * y[(np.abs(x) <= body.half_length) & (side * y > body.half_width)] - body.half_width
@@ -428,10 +419,10 @@ def plan_path(
         if not grid.cells(xy[None])[1][0]:
             raise NoPathError(f"{name} pose at {np.round(xy, 2).tolist()} lies outside the scanned area")
         room = grid.clearance_at(xy[None])[0]
-        if room < footprint.half_width or footprint_slack(grid, pose, footprint) < 0:
+        if room < footprint.half_width or _footprint_slack(grid, pose, footprint) < 0:
             raise NoPathError(f"{name} pose at {np.round(xy, 2).tolist()} is {room:.2f} m from the nearest obstacle; "
                               f"the body needs {footprint.half_width:.2f} m beside it and its footprint free")
-    first = bare.grown(max(0.0, min(margin, footprint_slack(grid, start_pose, bare, horizon=margin) - 0.005)))
+    first = bare.grown(max(0.0, min(margin, _footprint_slack(grid, start_pose, bare, horizon=margin) - 0.005)))
     extra = body.turn_clearance - body.half_width + _cell_slack(grid) if clearance is None else clearance
 
     leave = _leave_start(grid, start_pose, body, first)
@@ -461,7 +452,7 @@ def _blocked_move(grid: OccupancyGrid, start_pose: np.ndarray, waypoints: list[n
     move is checked with the ``first`` rectangle, every later one with ``body``."""
     previous = start_pose
     for index, waypoint in enumerate(waypoints):
-        if not move_is_free(grid, previous, waypoint, first if index == 0 else body):
+        if not _move_is_free(grid, previous, waypoint, first if index == 0 else body):
             turn = np.degrees(np.angle(np.exp(1j * (yaw_of(waypoint) - yaw_of(previous)))))
             what = (f"turning {turn:.0f} degrees at" if np.allclose(previous[:2, 3], waypoint[:2, 3])
                     else "walking from")

@@ -34,6 +34,7 @@ class SpotGeometry:
     shoulder: tuple[float, float, float] = (0.29, 0.0, 0.19)  # arm base in the body frame
     arm_reach: float = 0.98  # shoulder to tool centre point, fully stretched
     hand_camera: tuple[float, float, float] = (-0.06, 0.0, 0.035)  # camera in the hand frame
+    stowed_hand: tuple[float, float, float] = (0.55, 0.0, 0.12)  # tool centre point in the body frame, arm stowed
 
 
 SPOT = SpotGeometry()

@@ -141,7 +141,7 @@ class GeometricDrawerDetector:
     def _plane_detections(self, plane: _Plane, depth, valid, claimed, seams, rays: _Rays
                           ) -> tuple[np.ndarray, list[Detection2D]]:
         """The pixels on ``plane`` and the fronts (among pixels not ``claimed`` by an earlier plane) and
-        handles found on it; fronts without a handle are dropped unless ``bare_fronts``.
+        handles found on it; a handle must lie on a front, and a front needs a handle unless ``bare_fronts``.
 
         Distances from the plane are judged after 5- and 15-pixel medians along each pixel's row and
         column, which suppress depth noise and dropouts yet keep thin lines: a median along a seam stays
@@ -175,8 +175,8 @@ class GeometricDrawerDetector:
         return in_plane, fronts + handles
 
     def _fit_plane(self, points: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float] | None:
-        """RANSAC plane through ``points`` refined by least squares on its inliers, camera side positive;
-        None when the best plane holds too few of the originally sampled points."""
+        """RANSAC (MSAC) plane through ``points`` refined by least squares on its inliers, camera side
+        positive; None when the best plane holds too few of the originally sampled points."""
         cfg = self.config
         min_inliers = max(3, int(cfg.min_plane_fraction * cfg.sample_points))
         if len(points) < min_inliers:
@@ -197,11 +197,14 @@ class GeometricDrawerDetector:
         cfg = self.config
         height, width = mask.shape
         eroded = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8))
-        count, labels, stats, _ = cv2.connectedComponentsWithStats(eroded, connectivity=4)
+        _, labels, stats, _ = cv2.connectedComponentsWithStats(eroded, connectivity=4)
         owner = np.full(mask.shape, -1, dtype=np.int32)
         found = []
+        longest = max(cfg.drawer_width[1], cfg.drawer_height[1])
         for label in _labels_of_at_least(stats, cfg.min_front_pixels):
-            x, y, w, h, area = (int(v) for v in stats[label])
+            x, y, w, h = (int(v) for v in stats[label, :4])
+            if _least_span(x, y, w, h, rays, plane) > longest:
+                continue
             size = _footprint(labels, label, (x, y, w, h), depth, rays, plane)
             fill = size.area / max(size.across * size.along, 1e-9)
             if not (_within(size.across, cfg.drawer_width) and _within(size.along, cfg.drawer_height)
@@ -221,20 +224,22 @@ class GeometricDrawerDetector:
     def _handles(self, mask, in_plane, valid, depth, rays: _Rays, plane: _Plane, max_spread: float, *,
                  recessed: bool) -> list[Detection2D]:
         """Handles: 8-connected, compact regions of ``mask`` (pixels proud of, or recessed into, the plane)
-        of a handle's size, roughly parallel to the plane (``max_spread``), whose surroundings are mostly front;
-        confidence = that share of front."""
+        of a handle's size, roughly parallel to the plane (``max_spread``), whose surroundings are mostly
+        front; confidence = that share of front."""
         cfg = self.config
         height, width = mask.shape
         thickness_range = cfg.recess_thickness if recessed else cfg.handle_thickness
         min_support = cfg.min_recess_support if recessed else cfg.min_handle_support
         mask = mask.astype(np.uint8)
         mask |= cv2.dilate(mask, np.ones((3, 3), np.uint8)) & ~valid  # bridge depth dropouts inside a handle
-        count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        _, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
         ring = cfg.ring_pixels
         kernel = np.ones((2 * ring + 1, 2 * ring + 1), np.uint8)
         found = []
         for label in _labels_of_at_least(stats, cfg.min_handle_pixels):
-            x, y, w, h, area = (int(v) for v in stats[label])
+            x, y, w, h = (int(v) for v in stats[label, :4])
+            if _least_span(x, y, w, h, rays, plane) > cfg.handle_length[1]:
+                continue
             size = _footprint(labels, label, (x, y, w, h), depth, rays, plane)
             thin, long = sorted((size.across, size.along))
             if not (_within(long, cfg.handle_length) and _within(thin, thickness_range)
@@ -283,6 +288,16 @@ def _dark_lines(color: np.ndarray, contrast: float, reach: int = 3) -> np.ndarra
         before, after = _shifted(gray, (-reach, reach), axis)
         lines |= gray <= np.minimum(before, after) - contrast
     return lines
+
+
+def _least_span(x: int, y: int, w: int, h: int, rays: _Rays, plane: _Plane) -> float:
+    """Roughly a lower bound (metres) on the longer side, on ``plane``, of a region with this pixel box: 3/4
+    of its pixel length at the plane's depth at the box centre (foreshortening only lengthens it, the 3/4
+    allows for perspective); a cheap early test."""
+    row, col = min(y + h // 2, len(rays.y) - 1), min(x + w // 2, len(rays.x) - 1)
+    facing = float(plane.normal @ np.array([rays.x[col], rays.y[row], 1.0]))
+    depth = -plane.offset / facing if facing < -1e-3 else np.inf
+    return 0.75 * max(w, h) * depth / np.sqrt(rays.focal_area)
 
 
 def _labels_of_at_least(stats: np.ndarray, pixels: int) -> list[int]:

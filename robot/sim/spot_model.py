@@ -20,7 +20,7 @@ STEP_CLEARANCE = SPOT.step_height
 """Things lower than this above the feet are stepped over, not collided with (metres)."""
 BODY_TOP = SPOT.top_height - SPOT.body_height
 """Top of the footprint volume above the body origin: the body with the stowed arm (metres)."""
-STOWED_HAND_IN_BODY = make_pose(translation=(0.55, 0.0, 0.12))
+STOWED_HAND_IN_BODY = make_pose(translation=SPOT.stowed_hand)
 """body <- hand with the arm stowed: gripper resting on the body's front, pointing forward."""
 
 

@@ -98,7 +98,8 @@ def test_inspection_reports_where_the_object_is(drawer):
     detector = OneBox((70.0, 50.0, 90.0, 70.0))  # around the image centre
     assert tick_until_done(InspectDrawer(), resources_for(robot, zero_shot=detector)) == Status.SUCCESS
     finding = board.get(keys.FINDING)
-    np.testing.assert_allclose(finding.position, [1.9, 1.0, 0.5], atol=0.01)
+    np.testing.assert_allclose(finding.seen_at, [1.9, 1.0, 0.5], atol=0.01)
+    np.testing.assert_allclose(finding.position, [2.2, 1.0, 0.5], atol=0.01)  # with the drawer shut
     assert tick_until_done(ObjectInThisDrawer(), resources_for(robot)) == Status.SUCCESS
     assert board.get(keys.FOUND) is finding
 
@@ -120,5 +121,5 @@ def test_not_found_says_why(drawers, message):
 
 
 def test_a_finding_describes_itself():
-    finding = Finding("scissors", np.array([2.0, 1.0, 0.6]), np.array([1.9, 1.0, 0.5]), 0.8)
+    finding = Finding("scissors", np.array([2.0, 1.0, 0.6]), np.array([1.9, 1.0, 0.5]), np.array([1.6, 1.0, 0.5]), 0.8)
     assert "'scissors'" in finding.describe() and "(1.90, 1.00, 0.50)" in finding.describe()

@@ -4,9 +4,20 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from perception.geometry import planar_pose
-from perception.joint_optimisation import JointWeights, ScoredPair, best_pairs, joint_scores
+from perception.joint_optimisation import (
+    JointWeights,
+    ScoredPair,
+    best_pairs,
+    hand_path,
+    hand_path_clear,
+    joint_scores,
+    rule_out_blocked_hand_paths,
+)
+from robot.interface import SPOT
+from tests.perception.planning_scene import box_points
 
 TARGET = np.array([0.0, 0.0, 0.8])
 # Body 0 stands 0.8 m on -x facing +x, body 1 stands 0.8 m on -y facing +y.
@@ -105,7 +116,9 @@ def test_the_vectorised_grid_matches_the_formula_pair_by_pair():
         for k in range(100):
             cos = robot_to_target @ approach[k] / np.linalg.norm(robot_to_target) / np.linalg.norm(approach[k])
             upward = approach[k, 2] / np.linalg.norm(approach[k])
-            feasible = np.linalg.norm(shoulder - positions[k]) <= 0.98 and cos >= -0.1 and upward <= 0.3
+            start = positions[k] - 0.3 * approach[k] / np.linalg.norm(approach[k])
+            reach = max(np.linalg.norm(shoulder - positions[k]), np.linalg.norm(shoulder - start))
+            feasible = reach <= 0.98 and cos >= -0.1 and upward <= 0.3
             expected = grasp_scores[k] + 0.01 * body_scores[b] + 0.02 * np.tanh(cos) if feasible else -np.inf
             assert scores[b, k] == pytest.approx(expected)
     assert 0 < np.isinf(scores).sum() < scores.size  # both kinds occur in this draw
@@ -143,3 +156,53 @@ def test_a_grasp_approaching_from_below_is_infeasible():
     scores = joint_scores(np.full(3, 0.5), approaches, np.tile(target, (3, 1)), body[None], np.zeros(1), target)
     assert np.isfinite(scores[0, 0]) and np.isfinite(scores[0, 2])
     assert scores[0, 1] == -np.inf
+
+
+def test_a_grasp_whose_approach_starts_out_of_reach_is_infeasible():
+    position = np.array([[0.42, 0.0, 0.8]])  # 0.93 m from body 0's shoulder: within its 0.98 m reach
+    assert scores_for([[0, 0, -1]], positions=position)[0, 0] == -np.inf  # from above: starts 0.3 m higher
+    assert np.isfinite(scores_for([[1, 0, 0]], positions=position)[0, 0])  # level: starts nearer the robot
+    assert np.isfinite(scores_for([[0, 0, -1]], positions=position, approach_distance=0.1)[0, 0])
+
+
+BODY = planar_pose(0.0, 0.0, 0.0, 0.52)
+LEVEL_GRASP = planar_pose(1.1, 0.0, 0.0, 0.9)  # approaching along +x, 0.9 m above the floor
+
+
+def test_the_hand_path_rises_from_the_stowed_hand_then_crosses_to_the_approach():
+    poses = hand_path(BODY, LEVEL_GRASP)
+
+    stowed = BODY[:3, 3] + SPOT.stowed_hand
+    np.testing.assert_allclose(poses[0, :3, 3], stowed)
+    np.testing.assert_allclose(poses[-1, :3, 3], [1.1 - 0.12, 0.0, 0.9])  # the pregrasp pose
+    steps = np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)
+    assert steps.max() <= 0.02 + 1e-9
+    assert np.any(np.all(np.isclose(poses[:, :3, 3], [stowed[0], 0.0, 0.9]), axis=1))  # up first...
+    assert np.any(np.all(np.isclose(poses[:, :3, 3], [0.8, 0.0, 0.9]), axis=1))  # ...to the approach start
+    np.testing.assert_allclose(poses[:, :3, :3], np.broadcast_to(LEVEL_GRASP[:3, :3], (len(poses), 3, 3)))
+
+
+def test_a_board_across_the_hand_path_blocks_it_and_a_table_below_does_not():
+    rng = np.random.default_rng(9)
+    board = box_points((0.68, -0.3, 0.8), (0.7, 0.3, 1.0), 0.01, rng)  # upright, between hand and approach
+    table = box_points((0.75, -0.5, 0.72), (1.6, 0.5, 0.75), 0.01, rng)  # under the level approach
+    assert not hand_path_clear(BODY, LEVEL_GRASP, cKDTree(np.vstack([board, table])))
+    assert hand_path_clear(BODY, LEVEL_GRASP, cKDTree(table))
+    skimming = LEVEL_GRASP @ planar_pose(0, 0, 0, -0.14)  # 1 cm above the top: the palm cuts into it
+    assert not hand_path_clear(BODY, skimming, cKDTree(table))
+
+
+def test_the_best_pairs_with_blocked_hand_paths_are_ruled_out():
+    rng = np.random.default_rng(10)
+    board = cKDTree(box_points((0.68, -0.3, 0.8), (0.7, 0.3, 1.0), 0.01, rng))
+    from_below_the_board = planar_pose(1.1, 0.0, 0.0, 0.6)  # its hand path passes under the board
+    grasps = np.stack([LEVEL_GRASP, from_below_the_board])
+    scores = np.array([[0.9, 0.5]])
+
+    checked = rule_out_blocked_hand_paths(scores, BODY[None], grasps, board)
+
+    assert checked[0, 0] == -np.inf and checked[0, 1] == 0.5
+    assert scores[0, 0] == 0.9  # the input is left as it was
+    both_blocked = np.stack([LEVEL_GRASP, LEVEL_GRASP])
+    limited = rule_out_blocked_hand_paths(scores, BODY[None], both_blocked, board, limit=1)
+    assert limited.tolist() == [[-np.inf, 0.5]]  # the second pair is beyond the limit: left unchecked

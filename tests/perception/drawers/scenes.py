@@ -111,12 +111,13 @@ def render(scene: Scene, pose: np.ndarray, *, noise: float = 0.0, dropout: float
     depth = np.full(len(rays), np.inf)
     color = np.zeros((len(rays), 3), np.uint8)
     with np.errstate(divide="ignore", invalid="ignore"):
-        inverse = 1.0 / directions
-        for cuboid in scene.cuboids:
-            t0 = (np.asarray(cuboid.lo) - origin) * inverse
-            t1 = (np.asarray(cuboid.hi) - origin) * inverse
-            near = np.nanmax(np.minimum(t0, t1), axis=1)
-            far = np.nanmin(np.maximum(t0, t1), axis=1)
+        inverse = [1.0 / directions[:, axis] for axis in range(3)]
+        for cuboid in scene.cuboids:  # slab test; fmax / fmin skip the NaN of rays lying in a slab's face
+            near, far = np.full(len(rays), -np.inf), np.full(len(rays), np.inf)
+            for axis in range(3):
+                t0 = (cuboid.lo[axis] - origin[axis]) * inverse[axis]
+                t1 = (cuboid.hi[axis] - origin[axis]) * inverse[axis]
+                near, far = np.fmax(near, np.minimum(t0, t1)), np.fmin(far, np.maximum(t0, t1))
             hit = (far >= near) & (near > 0) & (near < depth)
             depth[hit] = near[hit]
             color[hit] = cuboid.color
