@@ -42,42 +42,64 @@ def object_position(capture, box) -> np.ndarray | None:
     return transform_points(capture.camera_pose, point)[0]
 
 
+INSPECTION_VIEWS = ((55.0, 0.45), (65.0, 0.40), (48.0, 0.50))
+"""(pitch in degrees, camera distance in metres) of the looks into a drawer, in order."""
+
+
 class InspectDrawer(Skill):
-    """Holds the hand camera over the open drawer (pitched down about 55 degrees), runs the
-    zero-shot detector for the query, and writes a :class:`Finding` (or None)."""
+    """Holds the hand camera over the open drawer (pitched down about 55 degrees) and runs the
+    zero-shot detector for the query, from up to three views: the majority decides (two that
+    agree end it early), so one missed or false detection does not decide the search. Writes a
+    :class:`Finding` (or None)."""
 
     def __init__(self, name: str = "inspect drawer", *, threshold: float = 0.5,
+                 views: tuple[tuple[float, float], ...] = INSPECTION_VIEWS,
                  query_key: str = keys.QUERY, drawer_key: str = keys.DRAWER,
                  opening_key: str = keys.OPENING, finding_key: str = keys.FINDING):
         super().__init__(name, reads={"query": query_key, "drawer": drawer_key, "opening": opening_key},
                          writes={"finding": finding_key})
-        self.threshold = threshold
+        self.threshold, self.views = threshold, views
 
     def steps(self):
         query, drawer = self.require("query"), self.require("drawer")
         opening = float(self.require("opening"))
         self.write("finding", None)
         handle = drawer.handle_position + opening * drawer.axis
-        yield self.robot.move_hand([inspection_pose(handle, drawer.axis, opening)])
-        capture = self.robot.capture_hand()
         detector = yield Compute(self.resources.perception.get, ("zero_shot",))
-        detections = yield Compute(detector.detect, (capture.color, [query]), {"threshold": self.threshold})
+        needed = len(self.views) // 2 + 1
+        sightings: list[np.ndarray] = []
+        best_score, looks = 0.0, 0
+        for pitch, distance in self.views:
+            if len(sightings) >= needed or looks - len(sightings) >= needed:
+                break
+            looks += 1
+            yield self.robot.move_hand([inspection_pose(handle, drawer.axis, opening, pitch_deg=pitch,
+                                                        view_distance=distance)])
+            capture = self.robot.capture_hand()
+            detections = yield Compute(detector.detect, (capture.color, [query]), {"threshold": self.threshold})
+            self._log(capture, detections)
+            seen = [(d, object_position(capture, d.box)) for d in detections]
+            seen = [(d, p) for d, p in seen if p is not None]
+            if seen:
+                detection, position = seen[0]
+                sightings.append(position)
+                best_score = max(best_score, detection.score)
+        if len(sightings) < needed:
+            self.feedback_message = f"no '{query}' in this drawer ({len(sightings)} of {looks} looks saw one)"
+            return
+        seen_at = np.median(np.stack(sightings), axis=0)
+        position = seen_at - opening * drawer.axis  # where it rests once the drawer is shut
+        self.write("finding", Finding(query, drawer.handle_position.copy(), position, seen_at, best_score))
+        self.recorder.points("world/finding", seen_at[None], colors=[255, 220, 0], radii=0.03)
+        self.feedback_message = f"saw '{query}' in {len(sightings)} of {looks} looks (score {best_score:.2f})"
+
+    def _log(self, capture, detections) -> None:
         self.recorder.camera("world/hand_camera", capture.intrinsics, capture.camera_pose)
         self.recorder.image("world/hand_camera/color", capture.color)
         self.recorder.depth("world/hand_camera/depth", capture.depth)
         if detections:
             self.recorder.boxes2d("world/hand_camera/color/inspection", np.array([d.box for d in detections]),
                                   labels=[f"{d.query} {d.score:.2f}" for d in detections])
-        for detection in detections:
-            seen_at = object_position(capture, detection.box)
-            if seen_at is not None:
-                position = seen_at - opening * drawer.axis  # where it rests once the drawer is shut
-                finding = Finding(query, drawer.handle_position.copy(), position, seen_at, detection.score)
-                self.write("finding", finding)
-                self.recorder.points("world/finding", seen_at[None], colors=[255, 220, 0], radii=0.03)
-                self.feedback_message = f"saw '{query}' (score {detection.score:.2f})"
-                return
-        self.feedback_message = f"no '{query}' in this drawer"
 
 
 class ObjectInThisDrawer(py_trees.behaviour.Behaviour):

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any, Iterator
-
 import py_trees
 from py_trees.common import Access, Status
 
@@ -12,8 +10,9 @@ class ForEachUntilSuccess(py_trees.decorators.Decorator):
     """Runs the child once per item of the list under ``source_key`` (each item written to
     ``item_key`` first) and succeeds with the first item for which the child succeeds.
 
-    FAILURE once every item has been tried (an empty list fails at once). py_trees' own
-    ``ForEach`` is the opposite: it stops at the first failure.
+    FAILURE once every item has been tried (an empty list fails at once). Items appended to the
+    list while it runs are tried too (the search adds drawers it discovers on the way).
+    py_trees' own ``ForEach`` is the opposite: it stops at the first failure.
     """
 
     def __init__(self, name: str, child: py_trees.behaviour.Behaviour, *, source_key: str,
@@ -23,29 +22,29 @@ class ForEachUntilSuccess(py_trees.decorators.Decorator):
         self.board = self.attach_blackboard_client(name=name)
         self.board.register_key(key=source_key, access=Access.READ)
         self.board.register_key(key=item_key, access=Access.WRITE)
-        self._items: Iterator[Any] | None = None
+        self._running = False
         self.tried = 0
 
     def initialise(self) -> None:
-        items = self.board.get(self.source_key) if self.board.exists(self.source_key) else []
-        self._items = iter(list(items or []))
+        self._running = True
         self.tried = 0
         self._next()
 
     def _next(self) -> bool:
         """Put the next item on the blackboard; False when there is none."""
-        for item in self._items:
-            self.board.set(self.item_key, item)
+        items = (self.board.get(self.source_key) if self.board.exists(self.source_key) else None) or []
+        if self.tried < len(items):
+            self.board.set(self.item_key, items[self.tried])
             self.tried += 1
             return True
-        self._items = None
+        self._running = False
         return False
 
     def tick(self):
         """As Decorator.tick, but the child is not ticked when no item is left to give it."""
         if self.status != Status.RUNNING:
             self.initialise()
-        if self._items is not None:
+        if self._running:
             yield from self.decorated.tick()
         new_status = self.update()
         if new_status != Status.RUNNING:
@@ -54,7 +53,7 @@ class ForEachUntilSuccess(py_trees.decorators.Decorator):
         yield self
 
     def update(self) -> Status:
-        if self._items is None:
+        if not self._running:
             self.feedback_message = (f"tried all {self.tried} item(s); none succeeded" if self.tried
                                      else f"nothing to try: {self.source_key} is empty")
             return Status.FAILURE

@@ -15,7 +15,7 @@ PREGRASP_BACKOFF = 0.12  # metres behind the grasp along its approach direction
 APPROACH_START = APPROACH_DISTANCE  # where the straight-in approach starts, and where a failed grasp backs off to
 LOOK_HEIGHT, LOOK_EXTENSION = 0.45, 0.25  # hand camera above the body origin, ahead of the shoulder (m)
 TRANSIT_STEP = 0.05  # the hand first changes height in front of the body when it must move more than this
-MIN_AGREEMENT = 0.6  # of the hand camera's points near the object that must lie on the scan once shifted
+MIN_CONFIDENCE = 0.3  # a registration of the hand camera's view with the scan is trusted from here
 
 
 def offset_along_approach(pose: np.ndarray, distance: float) -> np.ndarray:
@@ -115,7 +115,7 @@ class GraspObject(Skill):
         self.recorder.camera("world/hand_camera", capture.intrinsics, capture.camera_pose)
         self.recorder.depth("world/hand_camera/depth", capture.depth)
         registration = yield Compute(_view_offset, (scan.points, capture, target.centroid))
-        if registration is None or registration.agreement < MIN_AGREEMENT:
+        if registration is None or registration.confidence < MIN_CONFIDENCE:
             return none
         return registration.offset
 

@@ -55,11 +55,13 @@ class PlanDrawerStand(Skill):
 
 class RefineAxis(Skill):
     """Looks at the handle from close up (two views), re-estimates handle and axis, and keeps a
-    refinement only if its handle is within ``max_shift`` of the estimate (else keeps the estimate)."""
+    refinement only if its handle is within ``max_shift`` of the estimate (else keeps the estimate).
+    Drawers seen from here that are not among the drawers to open yet are added to them."""
 
     def __init__(self, name: str = "refine axis", *, max_shift: float = 0.1,
-                 drawer_key: str = keys.DRAWER):
-        super().__init__(name, reads={"drawer": drawer_key}, writes={"drawer": drawer_key})
+                 drawer_key: str = keys.DRAWER, drawers_key: str = keys.DRAWERS):
+        super().__init__(name, reads={"drawer": drawer_key, "drawers": drawers_key},
+                         writes={"drawer": drawer_key})
         self.max_shift = max_shift
 
     def steps(self):
@@ -72,6 +74,7 @@ class RefineAxis(Skill):
             yield self.robot.move_hand([look])
             capture = self.robot.capture_hand()
             view = yield Compute(drawers_in_view, (capture, detector.detect(capture)), {"seed": index})
+            self._add_new_drawers(view.estimates)
             if not view.estimates:
                 notes.append(f"view {index}: no drawer with a handle")
                 continue
@@ -84,6 +87,16 @@ class RefineAxis(Skill):
         self.write("drawer", drawer)
         self.recorder.arrows("world/drawers/refined", drawer.handle_position[None], 0.3 * drawer.axis[None])
         self.feedback_message = "; ".join(notes)
+
+    def _add_new_drawers(self, estimates, separation: float = 0.15) -> None:
+        """Append estimates farther than ``separation`` from every known drawer to the list."""
+        drawers = self.read("drawers")
+        if drawers is None:
+            return
+        for estimate in estimates:
+            known = [self.require("drawer"), *drawers]
+            if min(np.linalg.norm(d.handle_position - estimate.handle_position) for d in known) > separation:
+                drawers.append(estimate)
 
 
 class ImpedancePull(Skill):

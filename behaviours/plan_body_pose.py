@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from behaviours import keys
 from behaviours.fetch_plan import FetchPlan
@@ -24,7 +25,8 @@ def _plan(target, grasps, scan, weights: JointWeights, radii, per_ring):
     body_poses = np.stack([c.pose for c in candidates])
     scores = joint_scores(grasps.scores, grasps.approaches, grasps.translations, body_poses,
                           np.array([c.score for c in candidates]), target.centroid, weights)
-    scores = rule_out_blocked_hand_paths(scores, body_poses, grasps.poses, obstacles.sight_tree)
+    scores = rule_out_blocked_hand_paths(scores, body_poses, grasps.poses,
+                                         [obstacles.sight_tree, cKDTree(target.points)])
     return candidates, FetchPlan(scores, body_poses, grasps.poses, grasps.widths)
 
 

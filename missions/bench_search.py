@@ -15,6 +15,7 @@ from behaviours import keys
 from missions.bench import print_skill_times
 from missions.runner import RunOptions, run_mission
 from missions.simulation import simulated_site
+from perception.geometry import invert, transform_points
 from perception.text_encoder import MiniLMEncoder
 from robot.sim.cabinets import drawer_ground_truth
 from robot.sim.zero_shot import SimulatedZeroShotDetector
@@ -33,7 +34,7 @@ class SearchTrial:
     reason: str
     drawers_true: int
     drawers_found: int
-    handle_errors: list[float]  # metres, each estimated drawer to the nearest true handle
+    handle_errors: list[float]  # metres, each estimated drawer to the nearest true handle (robot's map frame)
     axis_errors: list[float]  # degrees
     robot_time: float
     wall_time: float
@@ -65,8 +66,12 @@ def run_search_trial(seed: int, recovery: bool, encoder, record: bool, logs_dir:
                                      "zero_shot": lambda: SimulatedZeroShotDetector(site.robot, seed=seed)})
     result = run_mission("search", target.label, site.robot, site.scan_folder, options)
     found = result.blackboard.get(keys.FOUND)
-    correct = found is not None and np.linalg.norm(found.position - target.pose[:3, 3]) < FOUND_TOLERANCE
-    truth = drawer_ground_truth(site.world)
+    position = None if found is None else transform_points(site.robot.true_from_believed, found.position[None])[0]
+    correct = found is not None and np.linalg.norm(position - target.pose[:3, 3]) < FOUND_TOLERANCE
+    # compare in the robot's map frame: the start's localisation error is not a perception error
+    believed = invert(site.robot.true_from_believed)
+    truth = [(t.name, transform_points(believed, t.handle[None])[0], believed[:3, :3] @ t.axis, t.cabinet)
+             for t in drawer_ground_truth(site.world)]
     estimates = result.blackboard.get(keys.DRAWERS) or []
     handle_errors, axis_errors = estimate_errors(estimates, truth)
     reason = result.reason if result.success <= bool(correct) else "reported a position away from the object"

@@ -44,7 +44,7 @@ class SearchConfig:
     """Knobs of the search tree; ``recovery=False`` turns retries and fallbacks off."""
 
     recovery: bool = True
-    views: int = 3  # viewpoints per cabinet
+    views: int = 5  # viewpoints per cabinet
     pulls: int = 2  # tries at pulling a drawer open (another grasp of the handle)
     inspection_threshold: float = 0.5
     walk_timeout: float = 90.0

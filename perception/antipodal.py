@@ -43,12 +43,14 @@ _SUPPORT_WINDOW = 0.05
 """The support is looked for this far around the object's low points (m) ..."""
 _SUPPORT_MARGIN = 0.1
 """... under the object's footprint grown by this much (m)."""
+_SUPPORT_SECTORS, _SUPPORT_SECTORS_SEEN = 8, 5
+"""A support shows in at least 5 of 8 sectors round the object (a shelf's front edge or a wall may
+hide the rest); the top of a neighbouring object shows in few."""
 _SKIRT_FRACTION, _SKIRT_REACH = 0.3, 0.015
 """A mask's points in the support's band are its support's (a merged ring of table) when at least
 this fraction of the object stands above the band and they lie this far (m) from all of it."""
-_SUPPORT_PEAK = 0.25
-"""The support is the highest level holding at least this fraction of the densest level's points
-(not, say, the underside of the table top, which may show more points)."""
+_SUPPORT_PEAK = 1.3
+"""A level is a horizontal surface when it holds this many times the points 1 cm above and below."""
 _SUPPORT_MIN_POINTS = 20
 _FOOTPRINT_NEIGHBOURS = 20
 """Neighbours (in the floor plane) that tell an outline point from an inner one, and its normal."""
@@ -143,11 +145,11 @@ def find_support(object_points: np.ndarray, obstacles: np.ndarray, noise: float 
     """The horizontal surface the object rests on, from scene points under and around its footprint
     near the bottom of the object; None when no such surface shows in the scene.
 
-    A horizontal surface piles its points up at one height: the support is the highest such level
-    (see :data:`_SUPPORT_PEAK`) from :data:`_SUPPORT_WINDOW` below the object's low points (their
+    A horizontal surface piles its points up at one height: the support is the highest such peak
+    of the heights (see :data:`_SUPPORT_PEAK`) that lies all round the object (:func:`_surrounds`), from :data:`_SUPPORT_WINDOW` below the object's low points (their
     10th percentile) up to its median height, or that window above its low points if lower (a mask
     that took in some of the table, a neighbour's top, must not mislead it); refined by the median
-    of the points near it; its band is four times their robust spread (or the noise), at least 4 mm.
+    of the points near it; its band is four times the scan's noise, at least 4 mm.
     """
     object_points = check_points("object_points", object_points, min_count=1)
     obstacles = check_points("obstacles", obstacles)
@@ -163,20 +165,40 @@ def find_support(object_points: np.ndarray, obstacles: np.ndarray, noise: float 
     ]
     if len(near) < _SUPPORT_MIN_POINTS:
         return None
-    counts, edges = np.histogram(near[:, 2], bins=np.arange(bottom - _SUPPORT_WINDOW, ceiling + 0.002, 0.002))
+    step = 0.002
+    counts, edges = np.histogram(near[:, 2], bins=np.arange(bottom - _SUPPORT_WINDOW - 0.01, ceiling + 0.01, step))
     counts = np.convolve(counts, np.ones(3), mode="same")
-    level = np.flatnonzero(counts >= max(_SUPPORT_PEAK * counts.max(), _SUPPORT_MIN_POINTS))
-    if len(level) == 0:
+    # a horizontal surface is a peak of the heights: denser than 1 cm above and below it (the sides
+    # of things standing around spread their points evenly over the heights)
+    reach = int(round(0.01 / step))
+    padded = np.pad(counts, reach)
+    around = np.maximum(padded[: len(counts)], padded[2 * reach :])
+    window_max = np.max(np.lib.stride_tricks.sliding_window_view(padded, 2 * reach + 1), axis=1)
+    peak = (counts >= window_max) & (counts >= _SUPPORT_PEAK * around) & (counts >= _SUPPORT_MIN_POINTS)
+    levels = edges[np.flatnonzero(peak)] + step / 2
+    levels = levels[(levels >= bottom - _SUPPORT_WINDOW) & (levels <= ceiling)]
+    centre = np.median(object_points[:, :2], axis=0)
+    surrounding = [z for z in levels[::-1] if _surrounds(near[np.abs(near[:, 2] - z) <= window, :2], centre)]
+    if not surrounding:
         return None
-    height = float(edges[level[-1]] + 0.001)
+    height = float(surrounding[0])
+    close = max(2.0 * noise, 0.003)
     for _ in range(2):
-        level = near[np.abs(near[:, 2] - height) <= window, 2]
+        level = near[np.abs(near[:, 2] - height) <= close, 2]
         if len(level) < _SUPPORT_MIN_POINTS:
             return None
         height = float(np.median(level))
-    spread = 1.4826 * float(np.median(np.abs(level - height)))  # robust to the object's own stray points
-    band = max(4.0 * spread, 4.0 * noise, 0.004)
+    band = max(4.0 * noise, 0.004)
     return SupportPlane(height, band)
+
+
+def _surrounds(level: np.ndarray, centre: np.ndarray) -> bool:
+    """Whether a level's points (floor-plane coordinates) lie all round ``centre``: in most of the
+    sectors about it, as a table top does and the top of a neighbouring object does not."""
+    angle = np.arctan2(level[:, 1] - centre[1], level[:, 0] - centre[0])
+    sector = np.floor((angle + np.pi) / (2 * np.pi) * _SUPPORT_SECTORS).astype(int) % _SUPPORT_SECTORS
+    counts = np.bincount(sector, minlength=_SUPPORT_SECTORS)
+    return int((counts >= 3).sum()) >= _SUPPORT_SECTORS_SEEN
 
 
 def off_support(points: np.ndarray, support: SupportPlane) -> np.ndarray:
@@ -239,6 +261,7 @@ class AntipodalSampler:
     friction: float = 0.5  # friction coefficient: cone half-angle atan(friction)
     num_views: int = 14
     num_samples: int = 400  # contact seeds drawn on the object
+    max_points: int = 8000  # larger objects (or views) are thinned to this many points first
     outline_samples: int = 160  # outline seeds for top-down pairs
     grasps_per_view: int = 16
     top_n: int = 32
@@ -255,7 +278,8 @@ class AntipodalSampler:
     def __post_init__(self) -> None:
         if not self.friction > 0:
             raise ValueError(f"friction: expected a positive coefficient, got {self.friction}")
-        for name in ("num_views", "num_samples", "grasps_per_view", "top_n", "batch_per_view", "patience"):
+        for name in ("num_views", "num_samples", "max_points", "grasps_per_view", "top_n", "batch_per_view",
+                     "patience"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: expected at least 1, got {getattr(self, name)}")
         if self.outline_samples < 0:
@@ -281,6 +305,8 @@ class AntipodalSampler:
         if object_colors is not None:
             check_colors(object_colors, len(points))
         rng = np.random.default_rng(self.seed)
+        if len(points) > self.max_points:  # a dense view: an even subset keeps the shape, not the cost
+            points = points[np.sort(rng.choice(len(points), self.max_points, replace=False))]
         tree = cKDTree(points)
         normals, density, noise = _normals(points, tree, self.normal_neighbours)
         obstacles = scene_around_object(scene, points, margin=self.gripper.extent(self.depths))

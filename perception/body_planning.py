@@ -264,7 +264,9 @@ def plan_body_poses(
     holds no footprint-band point, the shoulder keeps ARM_BASE_RADIUS from every point, and the hand
     camera, raised ``eye_lift`` above the shoulder as when Spot looks at a target or held low at the
     shoulder (under a board), sees the centroid or the target's point nearest to it (``sight_clearance``).
-    d_obstacles is capped at ``obstacle_horizon``: farther obstacles do not change where to stand.
+    d_obstacles is capped at ``obstacle_horizon``: farther obstacles do not change where to stand
+    (by default about what the body needs to turn on the spot; beyond it the nearer stance wins, so
+    the arm is not left at the end of its reach).
     With ``include_invalid`` the invalid candidates follow the valid ones (for display).
     Raises NoBodyPoseError, counting the failed checks, when no candidate is valid.
     """

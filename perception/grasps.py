@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
+from scipy.ndimage import binary_dilation
 from scipy.spatial import cKDTree
 
 GRASP_COLUMNS = 17
@@ -316,10 +317,12 @@ def sphere_rotations(count: int) -> np.ndarray:
 @dataclass(frozen=True)
 class Registration:
     """Where the scan's geometry appears in a live view: the horizontal ``offset`` (3,) to add to
-    scan positions, and the fraction of the view's points that then lie on the scan (``agreement``)."""
+    scan positions; ``confidence`` in [0, 1], how much better the best shift fits than a typical one;
+    ``partial`` when only the shift across a straight edge could be told (the rest is left 0)."""
 
     offset: np.ndarray
-    agreement: float
+    confidence: float
+    partial: bool = False
 
 
 def register_view(
@@ -327,49 +330,78 @@ def register_view(
     view_points: np.ndarray,
     centre,
     *,
-    radius: float = 0.35,
+    radius: float = 0.3,
     search: float = 0.15,
-    step: float = 0.02,
-    inlier: float = 0.015,
-    iterations: int = 15,
-    max_points: int = 3000,
+    cell: float = 0.01,
+    height_range: float = 0.5,
 ) -> Registration | None:
     """Align what a camera sees now around ``centre`` with the scan there, by a horizontal shift.
 
     A robot that believes it is slightly elsewhere (localisation error) sees the room shifted: the
-    shift, measured on the whole neighbourhood (support, walls, nearby objects and the object
-    itself), moves scan-frame grasps to where the hand must go. A coarse grid over +-``search``
-    (``step`` apart) picks the start, then trimmed point-to-point steps (``inlier``) refine it.
-    None when either cloud has too few points near ``centre``.
+    shift, measured on the whole neighbourhood (the object, its support's edges, walls, boards and
+    nearby objects), moves scan-frame grasps to where the hand must go. The scan becomes an
+    occupancy grid of ``cell`` voxels (grown by one voxel for the noise); every whole-cell shift
+    within +-``search`` is scored by the share of the view's voxels within ``radius`` of ``centre``
+    that land on occupied scan voxels (flat floors and table tops fit every shift alike, so the
+    bumps, edges and boards decide), and a parabola through the best and its neighbours gives the
+    shift to a fraction of a cell. None when the clouds share too little or the best shift lies at
+    the edge of the search.
     """
     scan_points = check_points("scan_points", scan_points)
     view_points = check_points("view_points", view_points)
     centre = np.asarray(centre, dtype=float)
     if centre.shape != (3,) or not np.all(np.isfinite(centre)):
         raise PointsError(f"centre: expected a finite 3-vector, got {centre!r}")
-    model = scan_points[np.linalg.norm(scan_points - centre, axis=1) <= radius]
-    view = view_points[np.linalg.norm(view_points - centre, axis=1) <= radius + search]
-    if len(model) < 50 or len(view) < 50:
+    steps = int(round(search / cell))
+    half = int(np.ceil(radius / cell)) + steps + 1
+    layers = int(np.ceil(height_range / cell))
+    shape = np.array([2 * half, 2 * half, 2 * layers])
+    origin = centre - np.array([half, half, layers]) * cell
+
+    def voxels(points: np.ndarray) -> np.ndarray:
+        index = np.floor((points - origin) / cell).astype(int)
+        return np.unique(index[np.all((index >= 0) & (index < shape), axis=1)], axis=0)
+
+    occupied = np.zeros(shape, dtype=bool)
+    occupied[tuple(voxels(scan_points).T)] = True
+    occupied = binary_dilation(occupied, np.ones((3, 3, 3), dtype=bool))
+    seen = voxels(view_points)
+    planar = (seen[:, :2] + 0.5) * cell + origin[:2] - centre[:2]
+    seen = seen[np.hypot(planar[:, 0], planar[:, 1]) <= radius]
+    if len(seen) < _MIN_SHARED_CELLS:
         return None
-    view = view[:: max(1, len(view) // max_points)]
-    tree = cKDTree(model - centre)
-    view = view - centre
-    coarse = view[:: max(1, len(view) // 400)]
-    ticks = np.arange(-search, search + 1e-9, step)
-    shifts = np.array([[x, y, 0.0] for x in ticks for y in ticks])
-    costs = [np.minimum(tree.query(coarse - shift, distance_upper_bound=2 * inlier)[0], 2 * inlier).mean()
-             for shift in shifts]
-    offset = shifts[int(np.argmin(costs))].copy()
-    for _ in range(iterations):
-        distance, index = tree.query(view - offset, distance_upper_bound=inlier)
-        close = np.isfinite(distance)
-        if not close.any():
-            break
-        move = ((view[close] - offset) - tree.data[index[close]]).mean(axis=0)
-        offset[:2] += move[:2]
-        if np.linalg.norm(move[:2]) < 1e-4:
-            break
-    distance, _ = tree.query(view - offset, distance_upper_bound=inlier)
-    inside = np.linalg.norm(view - offset, axis=1) <= radius
-    agreement = float(np.isfinite(distance[inside]).mean()) if inside.any() else 0.0
-    return Registration(offset, agreement)
+    scores = np.empty((2 * steps + 1, 2 * steps + 1))
+    for i, dx in enumerate(range(-steps, steps + 1)):
+        for j, dy in enumerate(range(-steps, steps + 1)):
+            # the view at x shows what the scan shows at x - offset
+            scores[i, j] = occupied[seen[:, 0] - dx, seen[:, 1] - dy, seen[:, 2]].mean()
+    costs = 1.0 - scores
+    best = np.unravel_index(np.argmin(costs), costs.shape)
+    if min(best) == 0 or max(best) == 2 * steps:  # the best shift is at the edge of the search
+        return None
+    offset = np.zeros(3)
+    for axis in range(2):
+        offset[axis] = (best[axis] - steps + _parabola_vertex(costs, best, axis)) * cell
+    typical = float(np.median(costs))
+    confidence = 1.0 - costs[best] / typical if typical > 0 else 0.0
+    return Registration(offset, float(confidence))
+
+
+_MIN_SHARED_CELLS = 50
+"""A view with fewer voxels near the object than this makes no registration."""
+
+
+def _parabola_vertex(costs: np.ndarray, best: tuple, axis: int) -> float:
+    """Sub-cell position (-0.5..0.5) of the minimum through the best cost and its two neighbours."""
+    index = list(best)
+    if index[axis] == 0 or index[axis] == costs.shape[axis] - 1:
+        return 0.0
+    index[axis] -= 1
+    before = costs[tuple(index)]
+    index[axis] += 2
+    after = costs[tuple(index)]
+    middle = costs[best]
+    curvature = before - 2 * middle + after
+    if not (np.isfinite(before) and np.isfinite(after)) or curvature <= 0:
+        return 0.0
+    return float(np.clip(0.5 * (before - after) / curvature, -0.5, 0.5))

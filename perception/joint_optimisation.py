@@ -9,7 +9,7 @@ then checks the best pairs' hand paths (stowed hand -> approach start -> grasp) 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable, NamedTuple
+from typing import Iterable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -180,27 +180,31 @@ def hand_path(body_pose: np.ndarray, grasp_pose: np.ndarray, *, approach_distanc
     return poses
 
 
-def hand_path_clear(body_pose: np.ndarray, grasp_pose: np.ndarray, obstacles: cKDTree, *,
+def hand_path_clear(body_pose: np.ndarray, grasp_pose: np.ndarray, obstacles: Sequence[cKDTree], *,
                     hand: HandBox = HandBox(), clearance: float = 0.01, **path) -> bool:
-    """Whether the hand's box (grown by ``clearance``) meets none of the ``obstacles`` points (a 3D
-    KD-tree of the scan without the target) anywhere along :func:`hand_path`."""
+    """Whether the hand's box (grown by ``clearance``) meets none of the points of the ``obstacles``
+    (3D KD-trees: the scan without the target, and the target itself, which the hand must not cut
+    into before its last ``pregrasp`` metres) anywhere along :func:`hand_path`."""
     poses = hand_path(body_pose, grasp_pose, **path)
     low = np.array([-hand.behind, -hand.half_width, -hand.half_height]) - clearance
     high = np.array([hand.ahead, hand.half_width, hand.half_height]) + clearance
     middle = (low + high) / 2
     centres = poses[:, :3, :3] @ middle + poses[:, :3, 3]
-    near = obstacles.query_ball_point(centres, float(np.linalg.norm(high - middle)))
-    counts = np.fromiter((len(n) for n in near), dtype=int, count=len(poses))
-    if counts.sum() == 0:
-        return True
-    owner = np.repeat(np.arange(len(poses)), counts)
-    points = obstacles.data[np.concatenate(near).astype(int)]
-    local = np.einsum("nji,nj->ni", poses[owner, :3, :3], points - poses[owner, :3, 3])
-    return not np.any(np.all((local >= low) & (local <= high), axis=1))
+    for tree in obstacles:
+        near = tree.query_ball_point(centres, float(np.linalg.norm(high - middle)))
+        counts = np.fromiter((len(n) for n in near), dtype=int, count=len(poses))
+        if counts.sum() == 0:
+            continue
+        owner = np.repeat(np.arange(len(poses)), counts)
+        points = tree.data[np.concatenate(near).astype(int)]
+        local = np.einsum("nji,nj->ni", poses[owner, :3, :3], points - poses[owner, :3, 3])
+        if np.any(np.all((local >= low) & (local <= high), axis=1)):
+            return False
+    return True
 
 
 def rule_out_blocked_hand_paths(scores: np.ndarray, body_poses: np.ndarray, grasp_poses: np.ndarray,
-                                obstacles: cKDTree, *, wanted: int = 12, limit: int = 80,
+                                obstacles: Sequence[cKDTree], *, wanted: int = 12, limit: int = 80,
                                 **check) -> np.ndarray:
     """``scores`` (B, K) with the best pairs whose hand path is blocked (:func:`hand_path_clear`) set
     to -inf: pairs are checked best first until ``wanted`` are clear or ``limit`` were checked, so a

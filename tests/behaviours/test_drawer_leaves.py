@@ -94,7 +94,7 @@ def capture_looking_down(at):
 def test_inspection_reports_where_the_object_is(drawer):
     board.set(keys.QUERY, "scissors")
     board.set(keys.OPENING, 0.3)
-    robot = FakeRobot(captures=[capture_looking_down(np.array([1.9, 1.0, 0.5]))])
+    robot = FakeRobot(captures=[capture_looking_down(np.array([1.9, 1.0, 0.5]))] * 2)
     detector = OneBox((70.0, 50.0, 90.0, 70.0))  # around the image centre
     assert tick_until_done(InspectDrawer(), resources_for(robot, zero_shot=detector)) == Status.SUCCESS
     finding = board.get(keys.FINDING)
@@ -102,6 +102,28 @@ def test_inspection_reports_where_the_object_is(drawer):
     np.testing.assert_allclose(finding.position, [2.2, 1.0, 0.5], atol=0.01)  # with the drawer shut
     assert tick_until_done(ObjectInThisDrawer(), resources_for(robot)) == Status.SUCCESS
     assert board.get(keys.FOUND) is finding
+
+
+class SeesIt:
+    """A zero-shot detector that sees the query in the centre box on the listed looks only."""
+
+    def __init__(self, looks):
+        self.looks, self.count = looks, 0
+
+    def detect(self, image, queries, *, threshold=None):
+        self.count += 1
+        return [ZeroShotDetection((70.0, 50.0, 90.0, 70.0), 0.8, queries[0])] if self.count in self.looks else []
+
+
+@pytest.mark.parametrize("looks, found, captures", [
+    ({1, 2}, True, 2), ({2, 3}, True, 3), ({1}, False, 3), (set(), False, 2)])
+def test_the_majority_of_up_to_three_looks_decides(drawer, looks, found, captures):
+    board.set(keys.QUERY, "scissors")
+    board.set(keys.OPENING, 0.3)
+    robot = FakeRobot(captures=[capture_looking_down(np.array([1.9, 1.0, 0.5]))] * 3)
+    assert tick_until_done(InspectDrawer(), resources_for(robot, zero_shot=SeesIt(looks))) == Status.SUCCESS
+    assert (board.get(keys.FINDING) is not None) == found
+    assert 3 - len(robot.captures) == captures  # stops as soon as two looks agree
 
 
 def test_an_empty_drawer_is_not_the_one(drawer):

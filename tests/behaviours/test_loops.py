@@ -47,3 +47,16 @@ def test_an_empty_list_fails_without_running_the_child():
     assert loop.status == Status.FAILURE
     assert child.seen == []
     assert "empty" in loop.feedback_message
+
+
+def test_items_added_while_it_runs_are_tried_too():
+    items = [1, 3]
+    py_trees.blackboard.Blackboard.set("/items", items)
+    child = IsEven()
+    loop = ForEachUntilSuccess("each", child, source_key="/items", item_key="/item")
+    loop.tick_once()
+    items.append(8)  # discovered on the way
+    while loop.status == Status.RUNNING:
+        loop.tick_once()
+    assert loop.status == Status.SUCCESS
+    assert child.seen == [1, 3, 8]

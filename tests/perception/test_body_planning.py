@@ -8,12 +8,14 @@ import pytest
 from scipy.spatial import cKDTree
 
 from perception.body_planning import (
+    BODY_MARGIN,
     FOOTPRINT_BAND,
     FOOTPRINT_CELL,
     GRASP_PER_RING,
     GRASP_RADII,
     NoBodyPoseError,
     ObstacleMap,
+    line_of_sight,
     plan_body_poses,
 )
 from perception.joint_optimisation import JointWeights
@@ -124,6 +126,41 @@ def test_a_screen_between_candidate_and_target_blocks_the_line_of_sight():
     assert not behind_screen.line_of_sight and behind_screen.reason == "no line of sight to the target"
     assert candidate_at(with_screen, 0.0).valid
     assert candidate_at(without, np.pi).valid
+
+
+def test_a_target_35_cm_in_from_the_edge_gets_a_stance_squared_up_to_the_edge_within_reach():
+    rng = np.random.default_rng(12)
+    table = table_points((2.9, 3.1), (4.1, 3.9), 0.02, rng)  # its -y edge at y = 3.1
+    target = cube_points((3.5, 3.1 + 0.35, 0.77), 0.06, 0.01, rng)
+    deep = scene([room_points(spacing=0.05, rng=rng), table], target)
+    obstacles = ObstacleMap.from_scan(deep.points, deep.target_mask)
+
+    candidates = plan_body_poses(deep.target_points, obstacles)
+
+    facing_edge = [c for c in candidates if abs(ring_angle(c, deep.centroid) + np.pi / 2) < 0.05]
+    assert facing_edge, "a stance straight in front of the edge"
+    front = max(c.pose[1, 3] for c in facing_edge) + SPOT.body_length / 2
+    assert 3.1 - 0.2 <= front <= 3.1 - BODY_MARGIN  # the margin kept, not much more
+    shoulders = [c.pose[:3, :3] @ np.asarray(SPOT.shoulder) + c.pose[:3, 3] for c in candidates]
+    assert min(np.linalg.norm(s - deep.centroid) for s in shoulders) < 0.8
+    best = candidates[0]  # obstacles farther than the horizon do not push the best one back
+    assert np.linalg.norm(best.pose[:2, 3] - deep.centroid[:2]) <= 1.1
+
+
+def test_a_target_under_a_board_is_seen_by_the_camera_held_low():
+    rng = np.random.default_rng(13)
+    target = cube_points((3.5, 3.5, 0.05), 0.1, 0.01, rng)
+    board = box_points((3.2, 3.2, 0.35), (3.8, 3.8, 0.37), 0.01, rng)  # 25 cm over it, 25 cm out in front
+    under = scene([room_points(spacing=0.05, rng=rng), board], target)
+    obstacles = ObstacleMap.from_scan(under.points, under.target_mask)
+
+    candidates = plan_body_poses(under.target_points, obstacles, radii=(1.2,), per_ring=4, include_invalid=True)
+
+    from_front = closest_to_angle(candidates, under.centroid, np.pi)
+    assert from_front.valid
+    raised = from_front.pose[:3, :3] @ (np.asarray(SPOT.shoulder) + (0, 0, 0.35)) + from_front.pose[:3, 3]
+    nearest = under.target_points[cKDTree(under.target_points).query(raised)[1]]
+    assert not line_of_sight(obstacles, raised[None], cKDTree(under.target_points), nearest, 0.03)[0]
 
 
 def test_scores_follow_the_paper_formula_and_come_best_first(room, room_map):

@@ -186,15 +186,23 @@ def test_a_board_across_the_hand_path_blocks_it_and_a_table_below_does_not():
     rng = np.random.default_rng(9)
     board = box_points((0.68, -0.3, 0.8), (0.7, 0.3, 1.0), 0.01, rng)  # upright, between hand and approach
     table = box_points((0.75, -0.5, 0.72), (1.6, 0.5, 0.75), 0.01, rng)  # under the level approach
-    assert not hand_path_clear(BODY, LEVEL_GRASP, cKDTree(np.vstack([board, table])))
-    assert hand_path_clear(BODY, LEVEL_GRASP, cKDTree(table))
+    assert not hand_path_clear(BODY, LEVEL_GRASP, [cKDTree(table), cKDTree(board)])
+    assert hand_path_clear(BODY, LEVEL_GRASP, [cKDTree(table)])
     skimming = LEVEL_GRASP @ planar_pose(0, 0, 0, -0.14)  # 1 cm above the top: the palm cuts into it
-    assert not hand_path_clear(BODY, skimming, cKDTree(table))
+    assert not hand_path_clear(BODY, skimming, [cKDTree(table)])
+
+
+def test_the_hand_may_not_cut_into_the_target_before_its_last_stretch():
+    rng = np.random.default_rng(11)
+    handle = cKDTree(box_points((1.08, -0.02, 0.85), (1.12, 0.02, 0.95), 0.005, rng))  # what it grasps
+    body_behind = cKDTree(box_points((0.85, -0.1, 0.8), (0.95, 0.1, 1.0), 0.01, rng))  # in the way in
+    assert hand_path_clear(BODY, LEVEL_GRASP, [handle])
+    assert not hand_path_clear(BODY, LEVEL_GRASP, [handle, body_behind])
 
 
 def test_the_best_pairs_with_blocked_hand_paths_are_ruled_out():
     rng = np.random.default_rng(10)
-    board = cKDTree(box_points((0.68, -0.3, 0.8), (0.7, 0.3, 1.0), 0.01, rng))
+    board = [cKDTree(box_points((0.68, -0.3, 0.8), (0.7, 0.3, 1.0), 0.01, rng))]
     from_below_the_board = planar_pose(1.1, 0.0, 0.0, 0.6)  # its hand path passes under the board
     grasps = np.stack([LEVEL_GRASP, from_below_the_board])
     scores = np.array([[0.9, 0.5]])
