@@ -13,9 +13,10 @@ from robot.interface import GRIPPER_MAX_OPENING, SPOT
 
 PREGRASP_BACKOFF = 0.12  # metres behind the grasp along its approach direction
 APPROACH_START = APPROACH_DISTANCE  # where the straight-in approach starts, and where a failed grasp backs off to
-LOOK_HEIGHT, LOOK_EXTENSION = 0.45, 0.25  # hand camera above the body origin, ahead of the shoulder (m)
+LOOK_HEIGHT, LOOK_EXTENSION = 0.3, 0.25  # hand camera above the object's centroid, ahead of the shoulder (m)
+REGISTER_MARGIN = 0.03  # heights compared with the scan: the object's, and this much more each way (m)
 TRANSIT_STEP = 0.05  # the hand first changes height in front of the body when it must move more than this
-MIN_CONFIDENCE = 0.3  # a registration of the hand camera's view with the scan is trusted from here
+MIN_CONFIDENCE = 0.12  # a registration of the hand camera's view with the scan is trusted from here
 
 
 def offset_along_approach(pose: np.ndarray, distance: float) -> np.ndarray:
@@ -23,10 +24,13 @@ def offset_along_approach(pose: np.ndarray, distance: float) -> np.ndarray:
     return pose @ make_pose(translation=(distance, 0.0, 0.0))
 
 
-def _view_offset(scan_points: np.ndarray, capture, centre: np.ndarray):
-    """Register the hand camera's points (map frame) with the scan around ``centre``."""
+def _view_offset(scan_points: np.ndarray, capture, target):
+    """Register the hand camera's points (map frame) with the scan around the target, over the
+    heights the target spans (not a board above it nor the floor below)."""
     points, _ = depth_to_points(capture.intrinsics, capture.depth)
-    return register_view(scan_points, transform_points(capture.camera_pose, points), centre)
+    heights = (target.points[:, 2].min() - REGISTER_MARGIN, target.points[:, 2].max() + REGISTER_MARGIN)
+    return register_view(scan_points, transform_points(capture.camera_pose, points), target.centroid,
+                         heights=heights)
 
 
 def _from_scan(target, scan) -> bool:
@@ -99,7 +103,8 @@ class GraspObject(Skill):
         if target is None or scan is None or not _from_scan(target, scan):
             return none
         try:
-            look = hand_look_at(self.robot.state().body_pose, target.centroid, hand_height=LOOK_HEIGHT,
+            body = self.robot.state().body_pose
+            look = hand_look_at(body, target.centroid, hand_height=target.centroid[2] + LOOK_HEIGHT - body[2, 3],
                                 extension=LOOK_EXTENSION)
         except ViewpointError:
             return none
@@ -114,7 +119,7 @@ class GraspObject(Skill):
             return none
         self.recorder.camera("world/hand_camera", capture.intrinsics, capture.camera_pose)
         self.recorder.depth("world/hand_camera/depth", capture.depth)
-        registration = yield Compute(_view_offset, (scan.points, capture, target.centroid))
+        registration = yield Compute(_view_offset, (scan.points, capture, target))
         if registration is None or registration.confidence < MIN_CONFIDENCE:
             return none
         return registration.offset

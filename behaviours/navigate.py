@@ -15,9 +15,8 @@ class Navigate(Skill):
     """
 
     def __init__(self, name: str = "navigate", *, goal_key: str = keys.BODY_GOAL,
-                 obstacles_key: str = keys.OBSTACLES, tolerance: float = 0.15):
+                 obstacles_key: str = keys.OBSTACLES):
         super().__init__(name, reads={"goal": goal_key, "obstacles": obstacles_key})
-        self.tolerance = tolerance
 
     def steps(self):
         goal = self.require("goal")

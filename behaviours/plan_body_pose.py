@@ -8,8 +8,17 @@ from scipy.spatial import cKDTree
 from behaviours import keys
 from behaviours.fetch_plan import FetchPlan
 from behaviours.skill import Compute, Skill
-from perception.body_planning import GRASP_PER_RING, GRASP_RADII, ObstacleMap, plan_body_poses
-from perception.joint_optimisation import JointWeights, joint_scores, rule_out_blocked_hand_paths
+from perception.body_planning import (
+    GRASP_PER_RING,
+    GRASP_RADII,
+    ObstacleMap,
+    plan_body_poses,
+)
+from perception.joint_optimisation import (
+    JointWeights,
+    joint_scores,
+    rule_out_blocked_hand_paths,
+)
 from perception.path_planning import OccupancyGrid, stances_reachable
 
 

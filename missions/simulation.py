@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from robot.sim.prescan import world_from_scan_folder, write_prescan
 from robot.sim.rooms import generate_room, kind_for_query
@@ -48,18 +52,36 @@ def simulated_site(seed: int, *, query: str | None = None, scene: Path | None = 
             object_difficulty and object_difficulty.value, placement and placement.value) if part
         ).replace(" ", "_")
         folder = scans_dir / name
-        if not _is_complete_scan(folder):
+        if not _is_scan_of(folder, world):
             if text_encoder is None:
                 raise ValueError("a text encoder is needed to write the simulated scan's mask features")
+            if folder.exists():  # a scan of an older version of this room: write it anew
+                shutil.rmtree(folder)
             write_prescan(world, folder, seed=seed, encoder=text_encoder)
+            (folder / FINGERPRINT).write_text(world_fingerprint(world))
     localisation = (0.03, 0.02) if noise else (0.0, 0.0)
     robot = SimSpot(world, seed=seed, localisation_error=localisation, depth_noise=noise)
     return SimulatedSite(world, folder, robot)
 
 
-def _is_complete_scan(folder: Path) -> bool:
-    """True when ``folder`` holds a simulated scan written to the end (scan.json is written last)."""
+FINGERPRINT = "world.sha256"
+"""File in a cached scan folder naming the exact room it was scanned from."""
+
+
+def world_fingerprint(world: World) -> str:
+    """A digest of every body's name, label and pose: changes whenever the room would."""
+    digest = hashlib.sha256()
+    for name in sorted(world.bodies):
+        body = world.bodies[name]
+        digest.update(f"{name}|{body.label}|".encode())
+        digest.update(np.round(body.pose, 6).tobytes())
+    return digest.hexdigest()
+
+
+def _is_scan_of(folder: Path, world: World) -> bool:
+    """True when ``folder`` holds a complete simulated scan of exactly this room."""
     try:
-        return json.loads((folder / "scan.json").read_text()).get("simulated", False)
+        complete = json.loads((folder / "scan.json").read_text()).get("simulated", False)
+        return complete and (folder / FINGERPRINT).read_text() == world_fingerprint(world)
     except (OSError, ValueError):
         return False

@@ -15,6 +15,7 @@ straight approach (:data:`perception.grasps.APPROACH_DISTANCE`) at the opening i
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -46,7 +47,7 @@ _SUPPORT_MARGIN = 0.1
 _SUPPORT_SECTORS, _SUPPORT_SECTORS_SEEN = 8, 5
 """A support shows in at least 5 of 8 sectors round the object (a shelf's front edge or a wall may
 hide the rest); the top of a neighbouring object shows in few."""
-_SKIRT_FRACTION, _SKIRT_REACH = 0.3, 0.015
+_SKIRT_FRACTION, _SKIRT_REACH = 0.3, 0.01
 """A mask's points in the support's band are its support's (a merged ring of table) when at least
 this fraction of the object stands above the band and they lie this far (m) from all of it."""
 _SUPPORT_PEAK = 1.3
@@ -56,6 +57,9 @@ _FOOTPRINT_NEIGHBOURS = 20
 """Neighbours (in the floor plane) that tell an outline point from an inner one, and its normal."""
 _OUTLINE_SHIFT = 0.3
 """An outline point's neighbours' mean lies at least this fraction of their radius inwards of it."""
+_OUTLINE_CONE = 0.6
+"""Outline normals come from few, noisy points: their pairs must lie within this share of the
+friction cone's angle."""
 _OUTLINE_END = 1.0
 """Percentile of the points across the fingers' slab taken as its ends (not the strays beyond)."""
 
@@ -192,6 +196,21 @@ def find_support(object_points: np.ndarray, obstacles: np.ndarray, noise: float 
     return SupportPlane(height, band)
 
 
+def _outline_slope(along: np.ndarray, sideways: np.ndarray, half: float) -> np.ndarray:
+    """(K,) how steeply the outline runs across each pad: the slope (along the closing axis per
+    metre across the pad) of the slab's end on each side, from its two outer thirds, the worse side."""
+    slopes = []
+    for quantile in (100.0 - _OUTLINE_END * 10, _OUTLINE_END * 10):  # the far end, the near end
+        ends = []
+        for low, high in ((-half, -half / 3), (half / 3, half)):
+            part = np.where((sideways >= low) & (sideways <= high), along, np.nan)
+            with warnings.catch_warnings():  # a pad third with no point says nothing: NaN, refused below
+                warnings.simplefilter("ignore", RuntimeWarning)
+                ends.append(np.nanpercentile(part, quantile, axis=1))
+        slopes.append(np.abs(ends[1] - ends[0]) / (4 * half / 3))
+    return np.nan_to_num(np.maximum(*slopes), nan=np.inf)
+
+
 def _surrounds(level: np.ndarray, centre: np.ndarray) -> bool:
     """Whether a level's points (floor-plane coordinates) lie all round ``centre``: in most of the
     sectors about it, as a table top does and the top of a neighbouring object does not."""
@@ -319,7 +338,7 @@ class AntipodalSampler:
                 tree = cKDTree(points)
                 normals, density, noise = _normals(points, tree, self.normal_neighbours)
         tolerance = max(self.contact_tolerance, self.noise_tolerance * noise)
-        pairs = [self._contact_pairs(points, tree, normals, density, tolerance, rng)]
+        pairs = [self._contact_pairs(points, tree, normals, density, tolerance, support, rng)]
         if support is not None and self.outline_samples:
             pairs.append(self._outline_pairs(points, support, tolerance, rng))
         pairs = _Pairs.concatenate(pairs)
@@ -356,10 +375,12 @@ class AntipodalSampler:
         normals: np.ndarray,
         density: float,
         tolerance: float,
+        support: SupportPlane | None,
         rng: np.random.Generator,
     ) -> _Pairs:
         """Antipodal pairs: from seeds p, march along both directions of the normal n(p) to the first
-        point q whose normal lies along the ray, within the gripper's opening.
+        point q whose normal lies along the ray, within the gripper's opening (and, on a support,
+        clear of its band: the object's outline pairs serve for what is lower).
 
         Normals are taken unoriented, so the inside of a hollow (a bowl's inner wall) pairs with the
         outside; a pair across a gap instead of through material puts a finger into the object,
@@ -388,12 +409,17 @@ class AntipodalSampler:
         line /= np.linalg.norm(line, axis=1, keepdims=True)
         along_p = np.einsum("ki,ki->k", normals[p_index], line)
         along_q = np.einsum("ki,ki->k", normals[q_index], line)
-        quality = (np.minimum(np.abs(along_p), np.abs(along_q)) - cos_cone) / (1.0 - cos_cone)
-        # both normals turned to point from p to q: their mean is the closing axis
+        # both normals turned to point from p to q: their mean is the closing axis, which both normals
+        # (and the line between the contacts) must lie close enough to
         axes = normals[p_index] * np.sign(along_p)[:, None] + normals[q_index] * np.sign(along_q)[:, None]
         axes /= np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-12)
+        cosines = np.minimum(np.abs(np.einsum("ki,ki->k", normals[p_index], axes)),
+                             np.abs(np.einsum("ki,ki->k", normals[q_index], axes)))
+        quality = (cosines - cos_cone) / (1.0 - cos_cone)
         distances = np.einsum("ki,ki->k", q - p, axes)
-        keep = (quality > 0) & (distances <= max_distance)
+        keep = (quality > 0) & (np.einsum("ki,ki->k", line, axes) >= cos_cone) & (distances <= max_distance)
+        if support is not None:  # normals so near the support mix its points in: outline pairs serve there
+            keep &= (p[:, 2] + q[:, 2]) / 2.0 >= support.height + support.band + tolerance
         return _Pairs((p + q)[keep] / 2.0, axes[keep], distances[keep], quality[keep], np.zeros(keep.sum(), bool))
 
     def _outline_pairs(
@@ -415,7 +441,7 @@ class AntipodalSampler:
             return _no_pairs()
         normals = shift[outline] / length[outline, None]
         seeds = rng.choice(len(outline), size=min(self.outline_samples, len(outline)), replace=False)
-        cos_cone = 1.0 / np.sqrt(1.0 + self.friction**2)
+        cos_cone = np.cos(_OUTLINE_CONE * np.arctan(self.friction))
         min_distance = 2.0 * tolerance
         max_distance = self.gripper.max_width - 2.0 * tolerance
         line = flat[outline][None, :, :] - flat[outline[seeds]][:, None, :]  # (S, O, 2) from p to q
@@ -429,6 +455,8 @@ class AntipodalSampler:
         best = np.argmax(quality, axis=1)
         quality = (quality[np.arange(len(seeds)), best] - cos_cone) / (1.0 - cos_cone)
         keep = quality > 0
+        if not keep.any():
+            return _no_pairs()
         p, q, quality = flat[outline[seeds[keep]]], flat[outline[best[keep]]], quality[keep]
         axes = normals[best[keep]] - normals[seeds[keep]]
         axes /= np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-12)
@@ -436,13 +464,16 @@ class AntipodalSampler:
         middle = (p + q) / 2.0
         across = np.column_stack([-axes[:, 1], axes[:, 0]])
         offset = flat[None, :, :] - middle[:, None, :]
-        in_slab = np.abs(np.einsum("kni,ki->kn", offset, across)) <= self.gripper.finger_width / 2.0
-        along = np.where(in_slab, np.einsum("kni,ki->kn", offset, axes), np.nan)
+        sideways = np.einsum("kni,ki->kn", offset, across)
+        half = self.gripper.finger_width / 2.0
+        along = np.where(np.abs(sideways) <= half, np.einsum("kni,ki->kn", offset, axes), np.nan)
         # the slab's ends, robust to the scanner's stray points
         near_end, far_end = np.nanpercentile(along, [_OUTLINE_END, 100.0 - _OUTLINE_END], axis=1)
         seeded = np.einsum("ki,ki->k", q - p, axes)
-        # the pair's contacts must be the slab's ends (else something wider lies between the fingers)
+        # the pair's contacts must be the slab's ends (else something wider lies between the fingers),
+        # and the outline must cross the pads square enough: its slope across them within the cone
         agree = (far_end - near_end) <= seeded + 2.0 * tolerance
+        agree &= _outline_slope(along, sideways, half) <= np.tan(_OUTLINE_CONE * np.arctan(self.friction))
         widths = far_end - near_end
         centre = middle + ((near_end + far_end) / 2.0)[:, None] * axes
         keep = agree & (widths <= max_distance)

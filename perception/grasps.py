@@ -317,12 +317,10 @@ def sphere_rotations(count: int) -> np.ndarray:
 @dataclass(frozen=True)
 class Registration:
     """Where the scan's geometry appears in a live view: the horizontal ``offset`` (3,) to add to
-    scan positions; ``confidence`` in [0, 1], how much better the best shift fits than a typical one;
-    ``partial`` when only the shift across a straight edge could be told (the rest is left 0)."""
+    scan positions, and ``confidence`` in [0, 1]: how much better the best shift fits than a typical one."""
 
     offset: np.ndarray
     confidence: float
-    partial: bool = False
 
 
 def register_view(
@@ -332,31 +330,32 @@ def register_view(
     *,
     radius: float = 0.3,
     search: float = 0.15,
-    cell: float = 0.01,
-    height_range: float = 0.5,
+    cell: float = 0.005,
+    heights: tuple[float, float] | None = None,
 ) -> Registration | None:
     """Align what a camera sees now around ``centre`` with the scan there, by a horizontal shift.
 
     A robot that believes it is slightly elsewhere (localisation error) sees the room shifted: the
     shift, measured on the whole neighbourhood (the object, its support's edges, walls, boards and
     nearby objects), moves scan-frame grasps to where the hand must go. The scan becomes an
-    occupancy grid of ``cell`` voxels (grown by one voxel for the noise); every whole-cell shift
-    within +-``search`` is scored by the share of the view's voxels within ``radius`` of ``centre``
-    that land on occupied scan voxels (flat floors and table tops fit every shift alike, so the
-    bumps, edges and boards decide), and a parabola through the best and its neighbours gives the
-    shift to a fraction of a cell. None when the clouds share too little or the best shift lies at
-    the edge of the search.
+    occupancy grid of ``cell`` voxels (grown by one voxel for the noise) over ``heights`` (low,
+    high: the object's own with a margin leaves out a board above it and the floor below; default
+    +-0.3 m about ``centre``); every whole-cell shift within +-``search`` is scored by the share of
+    the view's voxels within ``radius`` of ``centre`` that land on occupied scan voxels (flat floors
+    and table tops fit every shift alike, so the bumps, edges and boards decide), and a parabola
+    through the best and its neighbours gives the shift to a fraction of a cell. None when the
+    view holds too little there or the best shift lies at the edge of the search.
     """
     scan_points = check_points("scan_points", scan_points)
     view_points = check_points("view_points", view_points)
     centre = np.asarray(centre, dtype=float)
     if centre.shape != (3,) or not np.all(np.isfinite(centre)):
         raise PointsError(f"centre: expected a finite 3-vector, got {centre!r}")
+    low, high = (centre[2] - 0.3, centre[2] + 0.3) if heights is None else heights
     steps = int(round(search / cell))
     half = int(np.ceil(radius / cell)) + steps + 1
-    layers = int(np.ceil(height_range / cell))
-    shape = np.array([2 * half, 2 * half, 2 * layers])
-    origin = centre - np.array([half, half, layers]) * cell
+    shape = np.array([2 * half, 2 * half, int(np.ceil((high - low) / cell)) + 1])
+    origin = np.array([centre[0] - half * cell, centre[1] - half * cell, low])
 
     def voxels(points: np.ndarray) -> np.ndarray:
         index = np.floor((points - origin) / cell).astype(int)
@@ -371,10 +370,13 @@ def register_view(
     if len(seen) < _MIN_SHARED_CELLS:
         return None
     scores = np.empty((2 * steps + 1, 2 * steps + 1))
+    flat = np.ravel_multi_index(tuple(seen.T), shape)
+    stride_x, stride_y = shape[1] * shape[2], shape[2]
+    occupied = occupied.ravel()
     for i, dx in enumerate(range(-steps, steps + 1)):
         for j, dy in enumerate(range(-steps, steps + 1)):
             # the view at x shows what the scan shows at x - offset
-            scores[i, j] = occupied[seen[:, 0] - dx, seen[:, 1] - dy, seen[:, 2]].mean()
+            scores[i, j] = occupied[flat - dx * stride_x - dy * stride_y].mean()
     costs = 1.0 - scores
     best = np.unravel_index(np.argmin(costs), costs.shape)
     if min(best) == 0 or max(best) == 2 * steps:  # the best shift is at the edge of the search
@@ -388,7 +390,7 @@ def register_view(
 
 
 _MIN_SHARED_CELLS = 50
-"""A view with fewer voxels near the object than this makes no registration."""
+"""Fewer height cells seen by both clouds than this make no registration."""
 
 
 def _parabola_vertex(costs: np.ndarray, best: tuple, axis: int) -> float:

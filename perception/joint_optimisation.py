@@ -12,10 +12,9 @@ from dataclasses import dataclass
 from typing import Iterable, NamedTuple, Sequence
 
 import numpy as np
-
 from scipy.spatial import cKDTree
 
-from perception.geometry import unit
+from perception.geometry import interpolate_poses, unit
 from perception.grasps import APPROACH_DISTANCE
 from robot.interface import SPOT
 
@@ -159,25 +158,30 @@ class HandBox:
 
 
 def hand_path(body_pose: np.ndarray, grasp_pose: np.ndarray, *, approach_distance: float = APPROACH_DISTANCE,
-              pregrasp: float = 0.12, stowed_hand=SPOT.stowed_hand, step: float = 0.02) -> np.ndarray:
-    """Hand poses (N, 4, 4), ``step`` apart, of the way the fetch grasp takes the hand to a grasp
-    before its last ``pregrasp`` metres: from the stowed hand in front of the body, up or down to the
-    height of the approach's start, across to it, then straight in along the approach; every pose
-    has the grasp's orientation."""
+              pregrasp: float = 0.12, stowed_hand=SPOT.stowed_hand, transit_step: float = 0.05,
+              step: float = 0.02) -> np.ndarray:
+    """Hand poses (N, 4, 4), at most ``step`` apart, of the way the fetch grasp moves the hand to a
+    grasp before its last ``pregrasp`` metres: from the stowed hand in front of the body (facing
+    forwards) first up or down to the height of the approach's start when that is more than
+    ``transit_step`` away, turning to the grasp's orientation on this first leg, across to the
+    approach's start, then straight in along the approach."""
     grasp_pose = np.asarray(grasp_pose, dtype=float)
     approach = grasp_pose[:3, 0] / np.linalg.norm(grasp_pose[:3, 0])
     start = grasp_pose[:3, 3] - approach_distance * approach
-    stowed = body_pose[:3, :3] @ np.asarray(stowed_hand, dtype=float) + body_pose[:3, 3]
-    corners = [stowed, np.array([stowed[0], stowed[1], start[2]]), start,
-               grasp_pose[:3, 3] - pregrasp * approach]
-    positions = [stowed[None]]
-    for a, b in zip(corners[:-1], corners[1:]):
-        count = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
-        positions.append(a + np.linspace(0.0, 1.0, count + 1)[1:, None] * (b - a))
-    positions = np.concatenate(positions)
-    poses = np.repeat(grasp_pose[None], len(positions), axis=0)
-    poses[:, :3, 3] = positions
-    return poses
+    stowed = np.eye(4)
+    stowed[:3, :3], stowed[:3, 3] = body_pose[:3, :3], body_pose[:3, :3] @ np.asarray(stowed_hand) + body_pose[:3, 3]
+    knots = [stowed]
+    if abs(stowed[2, 3] - start[2]) >= transit_step:
+        knots.append(grasp_pose.copy())
+        knots[-1][:3, 3] = (stowed[0, 3], stowed[1, 3], start[2])
+    for position in (start, grasp_pose[:3, 3] - pregrasp * approach):
+        knots.append(grasp_pose.copy())
+        knots[-1][:3, 3] = position
+    poses = [stowed[None]]
+    for a, b in zip(knots[:-1], knots[1:]):
+        count = max(1, int(np.ceil(np.linalg.norm(b[:3, 3] - a[:3, 3]) / step)))
+        poses.append(interpolate_poses(a, b, np.linspace(0.0, 1.0, count + 1)[1:]))
+    return np.concatenate(poses)
 
 
 def hand_path_clear(body_pose: np.ndarray, grasp_pose: np.ndarray, obstacles: Sequence[cKDTree], *,

@@ -28,6 +28,7 @@ from scipy.spatial import ConvexHull
 
 from perception.geometry import invert, make_pose, planar_pose, transform_points, yaw_of
 from robot.interface import SPOT
+from robot.sim.body_meshes import BodyMeshes
 from robot.sim.cabinets import build_cabinet, fit_in_drawer, random_cabinet
 from robot.sim.objects import (
     OBJECT_KINDS,
@@ -38,7 +39,6 @@ from robot.sim.objects import (
     make_object,
     vary_color,
 )
-from robot.sim.body_meshes import BodyMeshes
 from robot.sim.raycast import WorldRaycaster
 from robot.sim.world_model import Body, Category, Difficulty, Part, World
 

@@ -1,5 +1,8 @@
 """Grasp, carry and release against a scripted robot: success, failure, and what they flag."""
 
+from dataclasses import replace
+from types import SimpleNamespace
+
 import numpy as np
 import py_trees
 import pytest
@@ -7,8 +10,12 @@ from py_trees.common import Status
 
 from behaviours import keys
 from behaviours.fetch_plan import Choice
-from behaviours.manipulation import Carry, GraspObject, Release
+from behaviours.manipulation import APPROACH_START, PREGRASP_BACKOFF, Carry, GraspObject, Release
+from perception.geometry import make_pose
+from perception.query import QueryMatch
+from robot.interface import SPOT, CameraIntrinsics, RgbdCapture
 from tests.fakes import FakeRobot, resources_for, tick_until_done
+from tests.perception.grasp_shapes import box_points, grid_points
 
 
 @pytest.fixture
@@ -20,37 +27,63 @@ def choice():
     return choice
 
 
-def test_grasp_approaches_closes_and_lifts(choice):
-    robot = FakeRobot()
-    leaf = GraspObject()
-    assert tick_until_done(leaf, resources_for(robot)) == Status.SUCCESS
+def standing_robot(**kwargs) -> FakeRobot:
+    """A scripted robot standing at the map origin, its hand stowed in front of the body."""
+    robot = FakeRobot(**kwargs)
+    hand = make_pose(translation=(0.55, 0.0, SPOT.body_height + 0.12))
+    robot.state_now = replace(robot.state_now, body_pose=make_pose(translation=(0.0, 0.0, SPOT.body_height)),
+                              hand_pose=hand)
+    return robot
+
+
+def along_approach(poses, grasp) -> np.ndarray:
+    """Each pose's offset from ``grasp`` along the grasp's approach (x) axis; asserts it lies on that line."""
+    offsets = np.array([pose[:3, 3] - grasp[:3, 3] for pose in poses])
+    along = offsets @ grasp[:3, 0]
+    np.testing.assert_allclose(offsets - along[:, None] * grasp[:3, 0], 0.0, atol=1e-9)
+    return along
+
+
+def test_grasp_comes_straight_in_closes_and_takes_the_object_out_the_way_it_came(choice):
+    robot = standing_robot()
+    assert tick_until_done(GraspObject(), resources_for(robot)) == Status.SUCCESS
     names = [name for name, _ in robot.calls]
     assert names == ["set_gripper", "move_hand", "set_gripper", "move_hand"]
-    opening = robot.calls[0][1][0]
-    assert choice.grasp_width < opening <= 0.175
-    start, pregrasp, grasp = robot.calls[1][1][0]
-    assert np.allclose(grasp, choice.grasp_pose)
-    assert start[0, 3] < pregrasp[0, 3] < grasp[0, 3]  # straight in along the approach (x) axis
-    assert np.allclose(start[1:3, 3], grasp[1:3, 3])
-    lift = robot.calls[3][1][0][0]
-    assert lift[2, 3] > grasp[2, 3]
+    assert robot.calls[0][1][0] == pytest.approx(choice.grasp_width), "opens as wide as the grasp says"
+    level, start, pregrasp, grasp = robot.calls[1][1][0]
+    np.testing.assert_allclose(grasp, choice.grasp_pose)
+    assert level[2, 3] == pytest.approx(start[2, 3]), "first to the approach's height, in front of the body"
+    np.testing.assert_allclose(level[:2, 3], [0.55, 0.0])
+    assert list(along_approach([start, pregrasp], grasp)) == pytest.approx([-APPROACH_START, -PREGRASP_BACKOFF])
+    (out,) = robot.calls[3][1][0]
+    assert along_approach([out], grasp)[0] == pytest.approx(-APPROACH_START), "holding it, back the way in"
 
 
 def test_grasp_closing_on_nothing_fails_flags_the_object_lost_and_backs_off(choice):
-    robot = FakeRobot(holding_after_close=False)
+    robot = standing_robot(holding_after_close=False)
     leaf = GraspObject()
     assert tick_until_done(leaf, resources_for(robot)) == Status.FAILURE
     assert "closed on nothing" in leaf.feedback_message
     assert py_trees.blackboard.Blackboard.get(keys.TARGET_LOST) is True
     assert [name for name, _ in robot.calls][-2:] == ["set_gripper", "move_hand"]  # open, back off
-    assert robot.calls[-1][1][0][0][0, 3] < choice.grasp_pose[0, 3]
+    assert robot.calls[-2][1][0] == pytest.approx(choice.grasp_width), "no wider than it came in"
+    assert along_approach(robot.calls[-1][1][0], choice.grasp_pose)[0] == pytest.approx(-APPROACH_START)
 
 
 def test_grasp_fails_when_the_arm_collides(choice):
-    robot = FakeRobot(failures={"move_hand": "hand collides with shelf_0"})
+    robot = standing_robot(failures={"move_hand": "hand collides with shelf_0"})
     leaf = GraspObject()
     assert tick_until_done(leaf, resources_for(robot)) == Status.FAILURE
     assert "hand collides with shelf_0" in leaf.feedback_message
+
+
+def test_grasp_refuses_stale_grasps_of_an_object_that_moved(choice):
+    py_trees.blackboard.Blackboard.set(keys.TARGET_LOST, True)
+    robot = standing_robot()
+    leaf = GraspObject()
+    assert tick_until_done(leaf, resources_for(robot)) == Status.FAILURE
+    assert "moved" in leaf.feedback_message
+    assert robot.calls == [], "the arm does not move"
 
 
 def test_grasp_without_a_choice_says_which_input_is_missing():
@@ -67,6 +100,83 @@ def test_grasp_preempted_cancels_the_arm_motion(choice):
     tree.tick()
     leaf.stop(Status.INVALID)
     assert robot.commands[-1].cancelled
+
+
+# --- looking before grasping: the robot's localisation error, measured near the object -----------
+
+BOX_CENTRE, BOX_SIZE = np.array([1.0, 0.0, 0.85]), np.array([0.06, 0.08, 0.1])
+TABLE_Z = 0.8
+
+
+def scanned_table_with_a_box(rng) -> tuple[np.ndarray, np.ndarray]:
+    """The pre-scan near the target: a table top and, on it, a box (its points, then the table's)."""
+    box = box_points(rng, BOX_SIZE, 3000, BOX_CENTRE)
+    box = box[box[:, 2] > TABLE_Z + 1e-6]
+    table = grid_points((0.4, -0.6, TABLE_Z), (1.2, 0, 0), (0, 1.2, 0), 0.004)
+    table = table[np.any(np.abs(table[:, :2] - BOX_CENTRE[:2]) > BOX_SIZE[:2] / 2, axis=1)]
+    return box, table
+
+
+def looking_down_at(offset: np.ndarray) -> RgbdCapture:
+    """A depth image from 0.5 m above the box, of the table and box moved by ``offset`` (as a robot
+    that is mislocalised by -``offset`` sees them)."""
+    intrinsics = CameraIntrinsics(200.0, 200.0, 80.0, 60.0, 160, 120)
+    camera = make_pose(np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]]), BOX_CENTRE + (0.0, 0.0, 0.5))
+    rows, cols = np.mgrid[0:120, 0:160]
+    rays = np.stack([(cols - 80.0) / 200.0, (rows - 60.0) / 200.0], axis=-1)
+    depth = np.full((120, 160), camera[2, 3] - TABLE_Z, dtype=np.float32)
+    top = BOX_CENTRE[2] + BOX_SIZE[2] / 2
+    at_top = camera[2, 3] - top
+    xy = camera[:2, 3] + np.stack([rays[..., 0], -rays[..., 1]], axis=-1) * at_top
+    on_box = np.all(np.abs(xy - (BOX_CENTRE[:2] + offset[:2])) <= BOX_SIZE[:2] / 2, axis=-1)
+    depth[on_box] = at_top
+    return RgbdCapture(np.zeros((120, 160, 3), np.uint8), depth, intrinsics, camera, 0.0, simulated=True)
+
+
+def target_in_scan(box: np.ndarray, table: np.ndarray):
+    """The blackboard's scan and target, the target's points being the scan's own."""
+    points = np.concatenate([box, table])
+    indices = np.arange(len(box))
+    target = QueryMatch("box", 0, 0.9, indices, points[indices], points[indices].mean(axis=0), ((0, 0.9),))
+    py_trees.blackboard.Blackboard.set(keys.SCAN, SimpleNamespace(points=points))
+    py_trees.blackboard.Blackboard.set(keys.TARGET, target)
+
+
+def test_grasp_looks_first_and_shifts_the_grasp_to_where_the_hand_camera_sees_the_object(choice):
+    target_in_scan(*scanned_table_with_a_box(np.random.default_rng(0)))
+    offset = np.array([0.03, -0.02, 0.0])
+    robot = standing_robot(captures=[looking_down_at(offset)])
+    leaf = GraspObject()
+    assert tick_until_done(leaf, resources_for(robot)) == Status.SUCCESS
+    names = [name for name, _ in robot.calls]
+    assert names == ["move_hand", "stow_arm", "set_gripper", "move_hand", "set_gripper", "move_hand"]
+    (look,) = robot.calls[0][1][0]
+    assert look[2, 3] > BOX_CENTRE[2], "the camera above the object"
+    grasp = robot.calls[3][1][0][-1]
+    np.testing.assert_allclose(grasp[:3, :3], choice.grasp_pose[:3, :3])
+    # to within a centimetre: half the clearance a grasp leaves each side of the object
+    np.testing.assert_allclose(grasp[:3, 3], choice.grasp_pose[:3, 3] + offset, atol=0.01)
+    assert "shifted" in leaf.feedback_message
+
+
+def test_a_target_observed_live_is_grasped_where_it_was_seen_without_looking_again(choice):
+    box, table = scanned_table_with_a_box(np.random.default_rng(0))
+    target_in_scan(box, table)
+    live = py_trees.blackboard.Blackboard.get(keys.TARGET)
+    py_trees.blackboard.Blackboard.set(keys.TARGET, replace(live, points=live.points + 0.01))
+    robot = standing_robot()
+    assert tick_until_done(GraspObject(), resources_for(robot)) == Status.SUCCESS
+    assert robot.calls[0][0] == "set_gripper", "no look"
+    np.testing.assert_allclose(robot.calls[1][1][0][-1], choice.grasp_pose)
+
+
+def test_when_the_look_fails_the_arm_is_stowed_and_the_grasp_goes_ahead_unshifted(choice):
+    target_in_scan(*scanned_table_with_a_box(np.random.default_rng(0)))
+    robot = standing_robot(captures=[looking_down_at(np.zeros(3))])
+    robot.failures["move_hand"] = "hand collides with shelf_0"
+    leaf = GraspObject()
+    tick_until_done(leaf, resources_for(robot))
+    assert [name for name, _ in robot.calls][:3] == ["move_hand", "stow_arm", "set_gripper"]
 
 
 def test_carry_checks_the_object_is_still_held():

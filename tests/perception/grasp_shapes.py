@@ -33,3 +33,23 @@ def grid_points(origin, u, v, spacing: float) -> np.ndarray:
     b = np.arange(0.0, 1.0 + 1e-9, spacing / np.linalg.norm(v))
     aa, bb = np.meshgrid(a, b, indexing="ij")
     return np.asarray(origin, dtype=float) + aa.reshape(-1, 1) * u + bb.reshape(-1, 1) * v
+
+
+def tube_points(rng: np.random.Generator, inner: float, outer: float, height: float, count: int,
+                base=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """``count`` points on an open-topped thick-walled tube standing on ``base`` (a bowl's wall and
+    floor as a scanner sees it from above and around): outer and inner walls, rim and inner floor."""
+    areas = np.array([2 * np.pi * outer * height, 2 * np.pi * inner * height,
+                      np.pi * (outer**2 - inner**2), np.pi * inner**2])
+    part = rng.choice(4, size=count, p=areas / areas.sum())
+    angle = rng.uniform(0, 2 * np.pi, count)
+    radius = np.select([part == 0, part == 1, part == 2],
+                       [outer, inner, np.sqrt(rng.uniform(inner**2, outer**2, count))],
+                       inner * np.sqrt(rng.random(count)))
+    z = np.select([part <= 1, part == 2], [rng.uniform(0.01, height, count), height], 0.01)
+    return np.column_stack([radius * np.cos(angle), radius * np.sin(angle), z]) + np.asarray(base, dtype=float)
+
+
+def noisy(rng: np.random.Generator, points: np.ndarray, sigma: float) -> np.ndarray:
+    """``points`` with Gaussian scanner noise of ``sigma`` metres per axis."""
+    return points + rng.normal(0.0, sigma, points.shape)

@@ -7,14 +7,25 @@ import dataclasses
 import numpy as np
 import pytest
 
-from perception.antipodal import CLOSING, FINGER_LEFT, PALM, AntipodalSampler, GripperModel
-from perception.grasps import GraspEstimator, Grasps, PointsError
+from perception.antipodal import (
+    CLOSING,
+    FINGER_LEFT,
+    PALM,
+    AntipodalSampler,
+    GripperModel,
+    SupportPlane,
+    find_support,
+    off_support,
+)
+from perception.grasps import APPROACH_DISTANCE, GraspEstimator, Grasps, PointsError
 from robot.interface import GRIPPER_MAX_OPENING
-from tests.perception.grasp_shapes import box_points, cylinder_points, grid_points
+from tests.perception.grasp_shapes import box_points, cylinder_points, grid_points, noisy, tube_points
 
 NOTHING = np.zeros((0, 3))
 FRICTION_CONE_COS = 1 / np.sqrt(1 + 0.5**2)
 SAMPLER = AntipodalSampler(seed=1)
+SCAN_NOISE = 0.003  # the simulated pre-scan's, per axis
+TABLE = 0.75
 
 
 def tall_box(rng, centre=(0.0, 0.0, 0.075)) -> np.ndarray:
@@ -29,9 +40,24 @@ def floor_and_wall(wall_x: float) -> np.ndarray:
     return np.concatenate([floor, wall])
 
 
+def table_top(rng, noise: float = SCAN_NOISE, half: float = 0.4) -> np.ndarray:
+    """A table top at ``TABLE`` high, as a noisy 4 mm grid of scan points."""
+    return noisy(rng, grid_points((-half, -half, TABLE), (2 * half, 0, 0), (0, 2 * half, 0), 0.004), noise)
+
+
+def lying_on_table(rng, size, count: int) -> np.ndarray:
+    """A box of ``size`` lying on the table, centred at the origin, without the face it rests on."""
+    points = box_points(rng, size, count, (0.0, 0.0, TABLE + size[2] / 2))
+    return points[points[:, 2] > TABLE + 1e-6]
+
+
+def fingertips(grasps: Grasps) -> np.ndarray:
+    """Where each grasp's fingertips reach: ``depth`` beyond the tool centre point along the approach."""
+    return grasps.translations + grasps.approaches * grasps.depths[:, None]
+
+
 def points_in_gripper(grasps: Grasps, points: np.ndarray, gripper: GripperModel) -> np.ndarray:
-    """Per grasp: how many ``points`` lie in its fingers or palm (including the last stretch of
-    the approach) at the grasp pose."""
+    """Per grasp: how many ``points`` lie in its fingers or palm, swept along the whole approach."""
     counts = []
     for pose, width, depth in zip(grasps.poses, grasps.widths, grasps.depths):
         local = (points - pose[:3, 3]) @ pose[:3, :3]
@@ -55,7 +81,8 @@ def test_a_tall_box_is_grasped_across_a_short_side_with_antipodal_contacts():
     assert np.all(grasps.widths <= GRIPPER_MAX_OPENING)
     assert np.all(np.abs(grasps.top(5).closing_axes[:, 2]) < 0.1), "the best close across 6 cm, not 15 cm"
     short = np.abs(grasps.closing_axes[:, 2]) < 0.5
-    assert np.all(grasps.widths[short] > 0.06) and np.all(grasps.widths[short] < 0.09)
+    clearance = 2 * SAMPLER.gripper.clearance
+    assert np.all(np.abs(grasps.widths[short] - (0.06 + clearance)) < 0.01), "the opening: 6 cm and a clearance"
     # antipodal: the closing axis lies in the friction cones of two opposite faces' normals
     assert np.all(np.abs(grasps.closing_axes).max(axis=1) > FRICTION_CONE_COS)
     assert np.all(np.abs(grasps.closing_axes).max(axis=1) > 0.98), "and in practice along the face normal"
@@ -67,16 +94,18 @@ def test_a_tall_box_is_grasped_across_a_short_side_with_antipodal_contacts():
     assert np.all(np.abs(np.einsum("ki,ki->k", grasps.approaches, grasps.closing_axes)) < 1e-9)
 
 
-def test_the_object_itself_never_lies_inside_the_fingers_or_palm():
+def test_the_object_itself_never_lies_inside_the_fingers_or_palm_along_the_whole_approach():
     points = tall_box(np.random.default_rng(0))
     grasps = SAMPLER.estimate(points, NOTHING)
+    assert SAMPLER.gripper.approach_distance == APPROACH_DISTANCE, "the executing leaf comes in that far"
     assert np.all(points_in_gripper(grasps, points, SAMPLER.gripper) == 0)
 
 
-def test_views_all_around_give_approaches_from_many_sides():
+def test_views_all_around_give_approaches_from_many_sides_but_never_steeply_from_below():
     grasps = SAMPLER.estimate(tall_box(np.random.default_rng(0)), NOTHING)
     sides = {tuple(np.round(approach).astype(int)) for approach in grasps.approaches if np.abs(approach).max() > 0.9}
     assert len(sides) >= 4
+    assert np.all(grasps.approaches[:, 2] <= SAMPLER.max_upward + 1e-9), "the arm does not reach up from below"
 
 
 def test_a_box_wider_than_the_gripper_every_way_has_no_grasp():
@@ -104,6 +133,48 @@ def test_a_can_on_a_table_is_closed_on_horizontally_through_its_axis():
     assert np.all(points_in_gripper(grasps, table, SAMPLER.gripper) == 0)
 
 
+def test_a_flat_book_is_taken_from_above_across_its_width_with_the_fingertips_just_over_the_table():
+    rng = np.random.default_rng(3)
+    book = noisy(rng, lying_on_table(rng, (0.22, 0.13, 0.025), 2500), SCAN_NOISE)
+    grasps = SAMPLER.estimate(book, table_top(rng))
+
+    assert len(grasps) >= 3
+    assert np.all(grasps.approaches[:, 2] < -0.99), "straight down"
+    assert np.all(np.abs(grasps.closing_axes[:, 1]) > FRICTION_CONE_COS), "across the 13 cm side"
+    tips = fingertips(grasps)[:, 2] - TABLE
+    assert np.all(tips >= SAMPLER.gripper.tip_clearance - 0.002), "above the table (its noise is no obstacle)"
+    assert np.all(tips <= 0.012), "and below the middle of the book's 2.5 cm edge"
+    assert np.all(grasps.widths <= GRIPPER_MAX_OPENING)
+    assert np.all(grasps.widths >= 0.13 + 0.005), "wider than the book"
+
+
+def test_a_one_centimetre_thin_bar_is_pinched_from_above():
+    rng = np.random.default_rng(4)
+    blade = noisy(rng, lying_on_table(rng, (0.12, 0.025, 0.01), 400), SCAN_NOISE)
+    grasps = SAMPLER.estimate(blade, table_top(rng))
+
+    assert len(grasps) >= 2
+    assert np.all(grasps.approaches[:, 2] < -0.99)
+    across, along = np.abs(grasps.closing_axes[:, 1]), np.abs(grasps.closing_axes[:, 0])
+    assert np.all((across > FRICTION_CONE_COS) | (along > FRICTION_CONE_COS)), "across the bar or end to end"
+    assert np.all(np.abs(grasps.closing_axes[:, 2]) < 1e-9)
+    tips = fingertips(grasps)[:, 2] - TABLE
+    assert np.all((tips > 0.0) & (tips < 0.008)), "the fingertips go down beside a 1 cm object"
+
+
+def test_a_bowl_too_wide_for_the_gripper_is_pinched_at_its_rim():
+    rng = np.random.default_rng(5)
+    bowl = noisy(rng, tube_points(rng, 0.075, 0.091, 0.06, 3000, (0.0, 0.0, TABLE)), SCAN_NOISE)
+    grasps = SAMPLER.estimate(bowl, table_top(rng))
+
+    assert len(grasps) >= 3
+    radial = np.linalg.norm(grasps.translations[:, :2], axis=1)
+    assert np.all(grasps.widths < 0.08), "one finger inside the 1.6 cm wall, one outside"
+    assert np.all(np.abs(radial - 0.083) < 0.03), "at the wall"
+    radial_axis = grasps.translations[:, :2] / radial[:, None]
+    assert np.all(np.abs(np.einsum("ki,ki->k", radial_axis, grasps.closing_axes[:, :2])) > 0.9), "across it"
+
+
 def test_no_finger_goes_into_a_wall_next_to_the_box():
     rng = np.random.default_rng(0)
     box = tall_box(rng)
@@ -114,6 +185,18 @@ def test_no_finger_goes_into_a_wall_next_to_the_box():
     grasps = SAMPLER.estimate(box, np.concatenate([scene, box]))  # the whole scan, object included
     assert len(grasps) >= 3
     assert np.all(np.abs(grasps.closing_axes[:, 0]) < 0.3), "no finger between box and wall"
+    assert np.all(points_in_gripper(grasps, scene, SAMPLER.gripper) == 0)
+
+
+def test_under_a_board_the_hand_comes_in_from_the_side_and_its_whole_way_in_is_clear():
+    rng = np.random.default_rng(6)
+    can = cylinder_points(rng, 0.033, 0.12, 1500, (0.0, 0.0, TABLE))
+    board = grid_points((-0.3, -0.3, TABLE + 0.2), (0.6, 0.0, 0.0), (0.0, 0.6, 0.0), 0.004)
+    scene = np.concatenate([table_top(rng, noise=0.001), board])
+    grasps = SAMPLER.estimate(can, scene)
+
+    assert len(grasps) >= 3
+    assert np.all(grasps.approaches[:, 2] > -0.5), "no way down through the board"
     assert np.all(points_in_gripper(grasps, scene, SAMPLER.gripper) == 0)
 
 
@@ -147,6 +230,14 @@ def test_moving_the_whole_scene_moves_the_grasps_with_it():
     np.testing.assert_allclose(there.scores, here.scores, atol=1e-6)
 
 
+def test_a_dense_object_is_thinned_first_and_still_grasped():
+    points = box_points(np.random.default_rng(7), (0.06, 0.06, 0.15), 30_000, (0.0, 0.0, 0.075))
+    sampler = dataclasses.replace(SAMPLER, max_points=3000)
+    grasps = sampler.estimate(points, NOTHING)
+    assert len(grasps) >= 10
+    np.testing.assert_array_equal(grasps.array, sampler.estimate(points, NOTHING).array)
+
+
 def test_grasp_rows_carry_the_gripper_geometry():
     grasps = SAMPLER.estimate(tall_box(np.random.default_rng(0)), NOTHING)
     assert np.all(grasps.heights == SAMPLER.gripper.finger_width)
@@ -158,6 +249,32 @@ def test_a_narrower_gripper_rejects_what_it_cannot_span():
     points = tall_box(np.random.default_rng(0))
     narrow = dataclasses.replace(SAMPLER, gripper=GripperModel(max_width=0.05))
     assert len(narrow.estimate(points, NOTHING)) == 0
+
+
+def test_the_support_is_the_surface_all_round_the_object_not_a_neighbours_top_nor_the_table_underside():
+    rng = np.random.default_rng(8)
+    mug = noisy(rng, cylinder_points(rng, 0.04, 0.09, 1200, (0.0, 0.0, TABLE)), SCAN_NOISE)
+    mug = mug[mug[:, 2] > TABLE + 0.005]  # the scanner does not see its bottom
+    underside = noisy(rng, grid_points((-0.4, -0.4, TABLE - 0.025), (0.8, 0, 0), (0, 0.8, 0), 0.004), SCAN_NOISE)
+    neighbour = noisy(rng, box_points(rng, (0.1, 0.1, 0.045), 2000, (0.12, 0.0, TABLE + 0.0225)), SCAN_NOISE)
+    scene = np.concatenate([table_top(rng), underside, neighbour])
+
+    support = find_support(mug, scene, noise=SCAN_NOISE)
+    assert isinstance(support, SupportPlane)
+    assert abs(support.height - TABLE) < 0.002
+    assert 4 * SCAN_NOISE - 1e-9 <= support.band < 0.02
+    assert find_support(mug, NOTHING) is None, "nothing under it"
+
+
+def test_a_ring_of_table_taken_into_the_mask_is_the_supports_not_the_objects():
+    rng = np.random.default_rng(9)
+    can = cylinder_points(rng, 0.033, 0.12, 1500, (0.0, 0.0, TABLE))
+    table = table_top(rng)
+    ring = np.linalg.norm(table[:, :2], axis=1)
+    mask = np.concatenate([can, table[(ring > 0.045) & (ring < 0.08)]])
+    keep = off_support(mask, SupportPlane(TABLE, 4 * SCAN_NOISE))
+    assert np.all(keep[: len(can)]), "the can stays, its foot too"
+    assert not keep[len(can):].any(), "table points more than a centimetre out go"
 
 
 def test_bad_input_is_refused_with_a_clear_error():
@@ -176,3 +293,7 @@ def test_bad_input_is_refused_with_a_clear_error():
         AntipodalSampler(depths=(0.2,))
     with pytest.raises(ValueError, match="friction"):
         AntipodalSampler(friction=-1.0)
+    with pytest.raises(ValueError, match="max_upward"):
+        AntipodalSampler(max_upward=2.0)
+    with pytest.raises(PointsError, match="obstacles"):
+        find_support(points, np.zeros((4, 2)))

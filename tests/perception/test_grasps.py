@@ -14,10 +14,11 @@ from perception.grasps import (
     PointsError,
     check_points,
     filter_grasps,
+    register_view,
     scene_around_object,
     sphere_rotations,
 )
-from tests.perception.grasp_shapes import box_points
+from tests.perception.grasp_shapes import box_points, grid_points, noisy
 
 
 def random_grasps(rng: np.random.Generator, count: int) -> Grasps:
@@ -212,3 +213,39 @@ def test_points_are_checked():
         check_points("p", np.zeros((4, 2)))
     with pytest.raises(PointsError, match="NaN"):
         check_points("p", [[np.inf, 0, 0]])
+
+
+def cluttered_table(rng) -> np.ndarray:
+    """A scanned table top at 0.75 m with a can-sized box on it, a flat box beside it and a wall behind."""
+    table = grid_points((-0.5, -0.5, 0.75), (1.0, 0, 0), (0, 1.0, 0), 0.004)
+    wall = grid_points((-0.5, 0.3, 0.75), (1.0, 0, 0), (0, 0, 0.4), 0.004)
+    tall = box_points(rng, (0.07, 0.07, 0.12), 3000, (0.0, 0.0, 0.81))
+    flat = box_points(rng, (0.15, 0.1, 0.03), 3000, (0.15, -0.1, 0.765))
+    return np.concatenate([table, wall, tall, flat])
+
+
+def test_a_view_of_the_scanned_scene_moved_by_the_localisation_error_is_registered_back():
+    rng = np.random.default_rng(0)
+    scan = noisy(rng, cluttered_table(rng), 0.003)
+    offset = np.array([0.045, -0.03, 0.0])
+    view = noisy(rng, cluttered_table(rng)[::2], 0.004) + offset  # another sampling, the camera's noise
+    view = view[view[:, 0] < 0.25]  # and not all of it in sight
+    registration = register_view(scan, view, (0.0, 0.0, 0.8), heights=(0.72, 0.95))
+    assert registration is not None
+    np.testing.assert_allclose(registration.offset, offset, atol=0.005)
+    assert registration.confidence > 0.3
+
+
+def test_a_featureless_table_tells_nothing_and_an_empty_view_gives_no_registration():
+    rng = np.random.default_rng(1)
+    table = noisy(rng, grid_points((-0.5, -0.5, 0.75), (1.0, 0, 0), (0, 1.0, 0), 0.004), 0.003)
+    flat = register_view(table, table + (0.05, 0.0, 0.0), (0.0, 0.0, 0.8))
+    assert flat is None or flat.confidence < 0.05, "every shift fits a flat table alike"
+    assert register_view(cluttered_table(rng), np.zeros((0, 3)), (0.0, 0.0, 0.8)) is None
+
+
+def test_registration_inputs_are_checked():
+    with pytest.raises(PointsError, match="view_points"):
+        register_view(np.zeros((10, 3)), np.zeros((10, 2)), (0.0, 0.0, 0.0))
+    with pytest.raises(PointsError, match="centre"):
+        register_view(np.zeros((10, 3)), np.zeros((10, 3)), (0.0, np.nan, 0.0))

@@ -177,9 +177,20 @@ def test_the_hand_path_rises_from_the_stowed_hand_then_crosses_to_the_approach()
     np.testing.assert_allclose(poses[-1, :3, 3], [1.1 - 0.12, 0.0, 0.9])  # the pregrasp pose
     steps = np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)
     assert steps.max() <= 0.02 + 1e-9
-    assert np.any(np.all(np.isclose(poses[:, :3, 3], [stowed[0], 0.0, 0.9]), axis=1))  # up first...
-    assert np.any(np.all(np.isclose(poses[:, :3, 3], [0.8, 0.0, 0.9]), axis=1))  # ...to the approach start
-    np.testing.assert_allclose(poses[:, :3, :3], np.broadcast_to(LEVEL_GRASP[:3, :3], (len(poses), 3, 3)))
+    rise = np.flatnonzero(np.all(np.isclose(poses[:, :3, 3], [stowed[0], 0.0, 0.9]), axis=1))
+    assert len(rise) == 1  # up first...
+    assert np.any(np.all(np.isclose(poses[:, :3, 3], [0.8, 0.0, 0.9]), axis=1))  # ...then to the approach start
+    np.testing.assert_allclose(poses[rise[0]:, :3, :3], np.broadcast_to(LEVEL_GRASP[:3, :3], (len(poses) - rise[0], 3, 3)))
+
+
+def test_the_hand_turns_to_the_grasp_on_the_way_when_there_is_no_height_to_change():
+    from_the_side = planar_pose(0.9, -0.5, np.pi / 2, 0.66)  # level with the stowed hand, along +y
+    poses = hand_path(BODY, from_the_side)
+
+    assert not np.any(np.isclose(poses[1:-1, 0, 3], poses[0, 0, 3]) & np.isclose(poses[1:-1, 1, 3], 0.0))
+    headings = np.arctan2(poses[:, 1, 0], poses[:, 0, 0])
+    assert headings[0] == pytest.approx(0.0) and headings[-1] == pytest.approx(np.pi / 2)
+    assert np.all(np.diff(headings) >= -1e-9)  # turning steadily while crossing
 
 
 def test_a_board_across_the_hand_path_blocks_it_and_a_table_below_does_not():

@@ -8,7 +8,13 @@ from scipy.spatial import cKDTree
 
 from perception.body_planning import BODY_MARGIN, ObstacleMap, plan_body_poses
 from perception.geometry import planar_pose, yaw_of
-from perception.path_planning import CLEARANCE_HORIZON, NoPathError, OccupancyGrid, plan_path, stances_reachable
+from perception.path_planning import (
+    CLEARANCE_HORIZON,
+    NoPathError,
+    OccupancyGrid,
+    plan_path,
+    stances_reachable,
+)
 from robot.interface import SPOT
 from tests.perception.planning_scene import box_points, room_points, scene, table_room
 
