@@ -7,7 +7,7 @@ import numpy as np
 from behaviours import keys
 from behaviours.skill import CommandFailed, Compute, Skill, SkillFailure
 from perception.geometry import depth_to_points, frame_from_x_axis, make_pose, transform_points
-from perception.grasps import APPROACH_DISTANCE, register_view
+from perception.grasps import APPROACH_DISTANCE, TRUSTED_REGISTRATION, register_view
 from perception.viewpoints import ViewpointError, hand_look_at
 from robot.interface import GRIPPER_MAX_OPENING, SPOT
 
@@ -16,7 +16,6 @@ APPROACH_START = APPROACH_DISTANCE  # where the straight-in approach starts, and
 LOOK_HEIGHT, LOOK_EXTENSION = 0.3, 0.25  # hand camera above the object's centroid, ahead of the shoulder (m)
 REGISTER_MARGIN = 0.03  # heights compared with the scan: the object's, and this much more each way (m)
 TRANSIT_STEP = 0.05  # the hand first changes height in front of the body when it must move more than this
-MIN_CONFIDENCE = 0.12  # a registration of the hand camera's view with the scan is trusted from here
 
 
 def offset_along_approach(pose: np.ndarray, distance: float) -> np.ndarray:
@@ -120,7 +119,7 @@ class GraspObject(Skill):
         self.recorder.camera("world/hand_camera", capture.intrinsics, capture.camera_pose)
         self.recorder.depth("world/hand_camera/depth", capture.depth)
         registration = yield Compute(_view_offset, (scan.points, capture, target))
-        if registration is None or registration.confidence < MIN_CONFIDENCE:
+        if registration is None or registration.confidence < TRUSTED_REGISTRATION:
             return none
         return registration.offset
 

@@ -35,7 +35,7 @@ from robot.interface import GRIPPER_MAX_OPENING
 FINGER_LEFT, FINGER_RIGHT, PALM, CLOSING = range(4)
 """The order of the boxes in :meth:`GripperModel.box_table` and :meth:`GripperModel.boxes`."""
 
-SCORE_WEIGHTS = {"antipodality": 0.4, "centrality": 0.2, "support": 0.25, "width_margin": 0.15}
+SCORE_WEIGHTS = {"antipodality": 0.35, "centrality": 0.3, "support": 0.2, "width_margin": 0.15}
 """How the sampler's score in (0, 1] weighs its four terms (each in [0, 1])."""
 
 _MIN_VIEW_ANGLE_SINE = 0.5
@@ -44,15 +44,14 @@ _SUPPORT_WINDOW = 0.05
 """The support is looked for this far around the object's low points (m) ..."""
 _SUPPORT_MARGIN = 0.1
 """... under the object's footprint grown by this much (m)."""
-_SUPPORT_SECTORS, _SUPPORT_SECTORS_SEEN = 8, 5
-"""A support shows in at least 5 of 8 sectors round the object (a shelf's front edge or a wall may
-hide the rest); the top of a neighbouring object shows in few."""
-_SKIRT_FRACTION, _SKIRT_REACH = 0.3, 0.01
-"""A mask's points in the support's band are its support's (a merged ring of table) when at least
-this fraction of the object stands above the band and they lie this far (m) from all of it."""
 _SUPPORT_PEAK = 1.3
 """A level is a horizontal surface when it holds this many times the points 1 cm above and below."""
 _SUPPORT_MIN_POINTS = 20
+_SUPPORT_SECTORS, _SUPPORT_SECTORS_SEEN = 8, 5
+"""A support shows in at least 5 of 8 sectors round the object (a shelf's front edge or a wall may
+hide the rest); the top of a neighbouring object shows in few."""
+_SKIRT_NEIGHBOURS = 12
+"""Mask points (nearest in the floor plane) whose mean height tells the object from its support."""
 _FOOTPRINT_NEIGHBOURS = 20
 """Neighbours (in the floor plane) that tell an outline point from an inner one, and its normal."""
 _OUTLINE_SHIFT = 0.3
@@ -62,6 +61,8 @@ _OUTLINE_CONE = 0.6
 friction cone's angle."""
 _OUTLINE_END = 1.0
 """Percentile of the points across the fingers' slab taken as its ends (not the strays beyond)."""
+_SLOPE_QUANTILE = 10.0
+"""Percentile of a third of the slab taken as its end there, when the outline's slope is measured."""
 
 
 @dataclass(frozen=True)
@@ -84,7 +85,7 @@ class GripperModel:
     tip_overhang: float = 0.01  # fingertips ahead of the tool centre point
     approach_distance: float = APPROACH_DISTANCE  # the straight way in, swept by the hand
     clearance: float = 0.02  # opening beyond each contact before the fingers close
-    tip_clearance: float = 0.004  # fingertips stay this far above the surface the object rests on
+    tip_clearance: float = 0.003  # fingertips stay this far above the surface the object rests on
 
     def __post_init__(self) -> None:
         for item in fields(self):
@@ -149,58 +150,61 @@ def find_support(object_points: np.ndarray, obstacles: np.ndarray, noise: float 
     """The horizontal surface the object rests on, from scene points under and around its footprint
     near the bottom of the object; None when no such surface shows in the scene.
 
-    A horizontal surface piles its points up at one height: the support is the highest such peak
-    of the heights (see :data:`_SUPPORT_PEAK`) that lies all round the object (:func:`_surrounds`), from :data:`_SUPPORT_WINDOW` below the object's low points (their
-    10th percentile) up to its median height, or that window above its low points if lower (a mask
-    that took in some of the table, a neighbour's top, must not mislead it); refined by the median
-    of the points near it; its band is four times the scan's noise, at least 4 mm.
+    The support is the highest horizontal level (:func:`_levels`) that lies all round the object
+    (:func:`_surrounds`) between :data:`_SUPPORT_WINDOW` below the object's low points (their 10th
+    percentile) and its median height, or that window above its low points if lower (so a mask
+    that took in some of the table, or a neighbour's top, does not mislead it); its height is the
+    median of the points near it, its band four times the scan's noise, at least 4 mm.
     """
     object_points = check_points("object_points", object_points, min_count=1)
     obstacles = check_points("obstacles", obstacles)
     window = max(4.0 * noise, 0.006)
     bottom, middle = np.percentile(object_points[:, 2], [10.0, 50.0])
-    ceiling = min(middle, bottom + _SUPPORT_WINDOW) + window
+    floor, ceiling = bottom - _SUPPORT_WINDOW, min(middle, bottom + _SUPPORT_WINDOW) + window
     low = object_points[:, :2].min(axis=0) - _SUPPORT_MARGIN
     high = object_points[:, :2].max(axis=0) + _SUPPORT_MARGIN
     near = obstacles[
         np.all((obstacles[:, :2] >= low) & (obstacles[:, :2] <= high), axis=1)
-        & (obstacles[:, 2] >= bottom - _SUPPORT_WINDOW)
+        & (obstacles[:, 2] >= floor)
         & (obstacles[:, 2] <= ceiling)
     ]
     if len(near) < _SUPPORT_MIN_POINTS:
         return None
-    step = 0.002
-    counts, edges = np.histogram(near[:, 2], bins=np.arange(bottom - _SUPPORT_WINDOW - 0.01, ceiling + 0.01, step))
-    counts = np.convolve(counts, np.ones(3), mode="same")
-    # a horizontal surface is a peak of the heights: denser than 1 cm above and below it (the sides
-    # of things standing around spread their points evenly over the heights)
-    reach = int(round(0.01 / step))
-    padded = np.pad(counts, reach)
-    around = np.maximum(padded[: len(counts)], padded[2 * reach :])
-    window_max = np.max(np.lib.stride_tricks.sliding_window_view(padded, 2 * reach + 1), axis=1)
-    peak = (counts >= window_max) & (counts >= _SUPPORT_PEAK * around) & (counts >= _SUPPORT_MIN_POINTS)
-    levels = edges[np.flatnonzero(peak)] + step / 2
-    levels = levels[(levels >= bottom - _SUPPORT_WINDOW) & (levels <= ceiling)]
     centre = np.median(object_points[:, :2], axis=0)
-    surrounding = [z for z in levels[::-1] if _surrounds(near[np.abs(near[:, 2] - z) <= window, :2], centre)]
-    if not surrounding:
+    around = [z for z in _levels(near[:, 2], floor, ceiling)[::-1]
+              if _surrounds(near[np.abs(near[:, 2] - z) <= window, :2], centre)]
+    if not around:
         return None
-    height = float(surrounding[0])
+    height = float(around[0])
     close = max(2.0 * noise, 0.003)
     for _ in range(2):
         level = near[np.abs(near[:, 2] - height) <= close, 2]
         if len(level) < _SUPPORT_MIN_POINTS:
             return None
         height = float(np.median(level))
-    band = max(4.0 * noise, 0.004)
-    return SupportPlane(height, band)
+    return SupportPlane(height, max(4.0 * noise, 0.004))
+
+
+def _levels(heights: np.ndarray, low: float, high: float, step: float = 0.002) -> np.ndarray:
+    """Heights in ``low``..``high`` where horizontal surfaces lie, lowest first: peaks of the points'
+    heights, denser than 1 cm above and below them (:data:`_SUPPORT_PEAK`), as the sides of things
+    standing around, which spread their points evenly over the heights, are not."""
+    counts, edges = np.histogram(heights, bins=np.arange(low - 0.01, high + 0.01 + step, step))
+    counts = np.convolve(counts, np.ones(3), mode="same")
+    reach = int(round(0.01 / step))
+    padded = np.pad(counts, reach)
+    beside = np.maximum(padded[: len(counts)], padded[2 * reach :])
+    local_max = np.max(np.lib.stride_tricks.sliding_window_view(padded, 2 * reach + 1), axis=1)
+    peak = (counts >= local_max) & (counts >= _SUPPORT_PEAK * beside) & (counts >= _SUPPORT_MIN_POINTS)
+    levels = edges[np.flatnonzero(peak)] + step / 2
+    return levels[(levels >= low) & (levels <= high)]
 
 
 def _outline_slope(along: np.ndarray, sideways: np.ndarray, half: float) -> np.ndarray:
     """(K,) how steeply the outline runs across each pad: the slope (along the closing axis per
     metre across the pad) of the slab's end on each side, from its two outer thirds, the worse side."""
     slopes = []
-    for quantile in (100.0 - _OUTLINE_END * 10, _OUTLINE_END * 10):  # the far end, the near end
+    for quantile in (100.0 - _SLOPE_QUANTILE, _SLOPE_QUANTILE):  # the far end, the near end
         ends = []
         for low, high in ((-half, -half / 3), (half / 3, half)):
             part = np.where((sideways >= low) & (sideways <= high), along, np.nan)
@@ -221,17 +225,19 @@ def _surrounds(level: np.ndarray, centre: np.ndarray) -> bool:
 
 
 def off_support(points: np.ndarray, support: SupportPlane) -> np.ndarray:
-    """Which object points are the object's, not its support's: none lies below the support's band,
-    and when most of the object stands above the band, a point in the band counts only near (in
-    the floor plane) a point above it. A segmentation mask often takes in a ring of the table."""
+    """Which object points are the object's, not its support's (a segmentation mask often takes in
+    a ring of the table): none lies below the support's band, and one in the band is the object's
+    only when the mask's points around it (in the floor plane) stand, on average, more than a
+    quarter of the band above the support; averaging beats the noise a single point has, so even
+    a 1 cm thin thing stands out from the table it lies on."""
     keep = points[:, 2] >= support.height - support.band
-    above = points[:, 2] > support.height + support.band
-    if above.sum() < _SKIRT_FRACTION * keep.sum() or above.sum() < 3:
+    band = np.flatnonzero(keep & (points[:, 2] <= support.height + support.band))
+    if len(band) == 0 or keep.sum() < 2:
         return keep
-    band = np.flatnonzero(keep & ~above)
-    if len(band):
-        distance, _ = cKDTree(points[above, :2]).query(points[band, :2], distance_upper_bound=_SKIRT_REACH)
-        keep[band[~np.isfinite(distance)]] = False
+    rest = points[keep]
+    _, index = cKDTree(rest[:, :2]).query(points[band, :2], k=min(_SKIRT_NEIGHBOURS, len(rest)))
+    local = rest[index.reshape(len(band), -1), 2].mean(axis=1) - support.height
+    keep[band] = local > support.band / 4.0
     return keep
 
 
@@ -351,7 +357,7 @@ class AntipodalSampler:
         if len(candidates.pair) == 0:
             return Grasps.empty()
         score = _Score(self.gripper.max_width, centroid, spread)
-        prior = score(pairs.quality, pairs.centres, 1.0, pairs.distances)[candidates.pair]
+        prior = score(pairs.quality, pairs.centres, pairs.axes, 1.0, pairs.distances)[candidates.pair]
         # the object reaching further behind the contacts than the fingers are long usually means
         # the palm would hit it: such candidates go last
         behind = _extent_behind(points, pairs.centres[candidates.pair], candidates.rotations[:, :, 0])
@@ -543,7 +549,8 @@ class AntipodalSampler:
             groups.append(
                 Grasps.from_poses(
                     poses,
-                    score(pairs.quality[pair], centres, result.support[result.valid], pairs.distances[pair]),
+                    score(pairs.quality[pair], centres, pairs.axes[pair], result.support[result.valid],
+                          pairs.distances[pair]),
                     self.gripper.opening(pairs.distances[pair]),
                     heights=self.gripper.finger_width,
                     depths=self.gripper.tip_overhang,
@@ -561,15 +568,18 @@ class AntipodalSampler:
 @dataclass(frozen=True)
 class _Score:
     """The sampler's score in (0, 1]: a weighted sum (:data:`SCORE_WEIGHTS`) of antipodality,
-    centrality (closeness of the grasp centre to the centroid, in units of the object's spread),
-    finger-contact support and the width left to spare."""
+    centrality (how close the closing line passes the centroid, in units of the object's spread:
+    the lever gravity has to turn the object out of the fingers), finger-contact support and the
+    width left to spare."""
 
     max_width: float
     centroid: np.ndarray
     spread: float
 
-    def __call__(self, antipodality, centres, support, distances) -> np.ndarray:
-        offset = np.linalg.norm(centres - self.centroid, axis=1) / max(self.spread, 1e-6)
+    def __call__(self, antipodality, centres, axes, support, distances) -> np.ndarray:
+        arm = self.centroid - centres
+        lever = arm - np.einsum("ki,ki->k", arm, axes)[:, None] * axes
+        offset = np.linalg.norm(lever, axis=1) / max(self.spread, 1e-6)
         return (
             SCORE_WEIGHTS["antipodality"] * antipodality
             + SCORE_WEIGHTS["centrality"] * np.exp(-0.5 * offset**2)

@@ -317,10 +317,16 @@ def sphere_rotations(count: int) -> np.ndarray:
 @dataclass(frozen=True)
 class Registration:
     """Where the scan's geometry appears in a live view: the horizontal ``offset`` (3,) to add to
-    scan positions, and ``confidence`` in [0, 1]: how much better the best shift fits than a typical one."""
+    scan positions, and ``confidence``: by how many times the cost's shift-to-shift jitter the best
+    shift beats a typical one (a featureless view's luckiest shift scores a few; see
+    :data:`TRUSTED_REGISTRATION`)."""
 
     offset: np.ndarray
     confidence: float
+
+
+TRUSTED_REGISTRATION = 8.0
+"""A registration this confident is the view's, not chance's."""
 
 
 def register_view(
@@ -330,21 +336,22 @@ def register_view(
     *,
     radius: float = 0.3,
     search: float = 0.15,
-    cell: float = 0.005,
     heights: tuple[float, float] | None = None,
 ) -> Registration | None:
     """Align what a camera sees now around ``centre`` with the scan there, by a horizontal shift.
 
     A robot that believes it is slightly elsewhere (localisation error) sees the room shifted: the
     shift, measured on the whole neighbourhood (the object, its support's edges, walls, boards and
-    nearby objects), moves scan-frame grasps to where the hand must go. The scan becomes an
-    occupancy grid of ``cell`` voxels (grown by one voxel for the noise) over ``heights`` (low,
-    high: the object's own with a margin leaves out a board above it and the floor below; default
-    +-0.3 m about ``centre``); every whole-cell shift within +-``search`` is scored by the share of
-    the view's voxels within ``radius`` of ``centre`` that land on occupied scan voxels (flat floors
-    and table tops fit every shift alike, so the bumps, edges and boards decide), and a parabola
-    through the best and its neighbours gives the shift to a fraction of a cell. None when the
-    view holds too little there or the best shift lies at the edge of the search.
+    nearby objects) within ``radius`` of ``centre`` and over ``heights`` (low, high: the object's own
+    with a margin leaves out a board above it and the floor below; default +-0.3 m), moves
+    scan-frame grasps to where the hand must go. Flat floors and table tops fit every shift alike;
+    the bumps, edges and boards decide. Two cues score every whole-centimetre shift within
+    +-``search``: the share of the view's 5 mm voxels that miss the scan's (grown by a voxel for the
+    noise), which sees surfaces at every height, and the mismatch of 1 cm height maps of the top
+    surfaces, which sees a thing only millimetres tall; each is scaled by its typical value and the
+    two are summed, and a parabola through the best sum and its neighbours gives the shift to a
+    fraction of a centimetre. None when the view holds too little near ``centre`` or the best shift
+    lies at the edge of the search.
     """
     scan_points = check_points("scan_points", scan_points)
     view_points = check_points("view_points", view_points)
@@ -352,45 +359,109 @@ def register_view(
     if centre.shape != (3,) or not np.all(np.isfinite(centre)):
         raise PointsError(f"centre: expected a finite 3-vector, got {centre!r}")
     low, high = (centre[2] - 0.3, centre[2] + 0.3) if heights is None else heights
-    steps = int(round(search / cell))
-    half = int(np.ceil(radius / cell)) + steps + 1
-    shape = np.array([2 * half, 2 * half, int(np.ceil((high - low) / cell)) + 1])
-    origin = np.array([centre[0] - half * cell, centre[1] - half * cell, low])
-
-    def voxels(points: np.ndarray) -> np.ndarray:
-        index = np.floor((points - origin) / cell).astype(int)
-        return np.unique(index[np.all((index >= 0) & (index < shape), axis=1)], axis=0)
-
-    occupied = np.zeros(shape, dtype=bool)
-    occupied[tuple(voxels(scan_points).T)] = True
-    occupied = binary_dilation(occupied, np.ones((3, 3, 3), dtype=bool))
-    seen = voxels(view_points)
-    planar = (seen[:, :2] + 0.5) * cell + origin[:2] - centre[:2]
-    seen = seen[np.hypot(planar[:, 0], planar[:, 1]) <= radius]
-    if len(seen) < _MIN_SHARED_CELLS:
+    scan_points = scan_points[(scan_points[:, 2] >= low) & (scan_points[:, 2] <= high)]
+    view_points = view_points[(view_points[:, 2] >= low) & (view_points[:, 2] <= high)]
+    voxels = _VoxelCue(scan_points, view_points, centre, low, high, radius, search)
+    if len(voxels.seen) < _MIN_SEEN:
         return None
-    scores = np.empty((2 * steps + 1, 2 * steps + 1))
-    flat = np.ravel_multi_index(tuple(seen.T), shape)
-    stride_x, stride_y = shape[1] * shape[2], shape[2]
-    occupied = occupied.ravel()
-    for i, dx in enumerate(range(-steps, steps + 1)):
-        for j, dy in enumerate(range(-steps, steps + 1)):
-            # the view at x shows what the scan shows at x - offset
-            scores[i, j] = occupied[flat - dx * stride_x - dy * stride_y].mean()
-    costs = 1.0 - scores
-    best = np.unravel_index(np.argmin(costs), costs.shape)
+    tops = _HeightCue(scan_points, view_points, centre, radius, search)
+    steps = int(round(search / _COARSE))
+    shifts = np.arange(-steps, steps + 1)
+    grid = np.array([[(x, y) for y in shifts] for x in shifts])  # whole centimetres
+    coarse = voxels.costs(grid * _RATIO)
+    cost = coarse / max(float(np.median(coarse)), 1e-9)
+    height_costs = tops.costs(grid)
+    if np.isfinite(height_costs).any():
+        cost = cost + np.nan_to_num(height_costs / max(float(np.nanmedian(height_costs)), 1e-9), nan=2.0)
+    best = np.unravel_index(np.argmin(cost), cost.shape)
     if min(best) == 0 or max(best) == 2 * steps:  # the best shift is at the edge of the search
         return None
+    # the best shift's lead over a typical one, in units of the cost's shift-to-shift jitter (how far
+    # each cost strays from the mean of its neighbours): a flat table's best is a lucky draw of that
+    typical = float(np.median(cost))
+    padded = np.pad(cost, 1, mode="edge")
+    neighbours = sum(np.roll(np.roll(padded, dx, 0), dy, 1) for dx in (-1, 0, 1) for dy in (-1, 0, 1))[1:-1, 1:-1]
+    jitter = 1.4826 * float(np.median(np.abs(cost - (neighbours - cost) / 8.0)))
+    confidence = (typical - float(cost[best])) / max(jitter, 1e-9)
     offset = np.zeros(3)
     for axis in range(2):
-        offset[axis] = (best[axis] - steps + _parabola_vertex(costs, best, axis)) * cell
-    typical = float(np.median(costs))
-    confidence = 1.0 - costs[best] / typical if typical > 0 else 0.0
+        offset[axis] = (grid[best][axis] + _parabola_vertex(cost, best, axis)) * _COARSE
     return Registration(offset, float(confidence))
 
 
-_MIN_SHARED_CELLS = 50
-"""Fewer height cells seen by both clouds than this make no registration."""
+_FINE, _COARSE = 0.005, 0.01
+"""Voxel size and the step of the search (and the height maps' cells) of :func:`register_view` (m)."""
+_RATIO = int(round(_COARSE / _FINE))
+_MIN_SEEN = 50
+"""A view with fewer voxels near the object than this makes no registration."""
+
+
+class _VoxelCue:
+    """The share of a view's voxels (``_FINE``) within ``radius`` of ``centre`` that miss the scan's
+    occupied voxels (grown by one), for shifts of the view in whole voxels."""
+
+    def __init__(self, scan, view, centre, low, high, radius, search) -> None:
+        half = int(np.ceil((radius + search) / _FINE)) + 2
+        self.shape = np.array([2 * half, 2 * half, int(np.ceil((high - low) / _FINE)) + 1])
+        self.origin = np.array([centre[0] - half * _FINE, centre[1] - half * _FINE, low])
+        occupied = np.zeros(self.shape, dtype=bool)
+        occupied[tuple(self._voxels(scan).T)] = True
+        self.occupied = binary_dilation(occupied, np.ones((3, 3, 3), dtype=bool)).ravel()
+        seen = self._voxels(view)
+        planar = (seen[:, :2] + 0.5) * _FINE + self.origin[:2] - centre[:2]
+        self.seen = seen[np.hypot(planar[:, 0], planar[:, 1]) <= radius]
+        self.flat = np.ravel_multi_index(tuple(self.seen.T), self.shape) if len(self.seen) else np.zeros(0, int)
+
+    def _voxels(self, points: np.ndarray) -> np.ndarray:
+        index = np.floor((points - self.origin) / _FINE).astype(int)
+        return np.unique(index[np.all((index >= 0) & (index < self.shape), axis=1)], axis=0)
+
+    def costs(self, shifts: np.ndarray) -> np.ndarray:
+        """Costs of (..., 2) shifts in voxels: the view at x shows what the scan shows at x - shift."""
+        strides = np.array([self.shape[1] * self.shape[2], self.shape[2]])
+        out = np.empty(shifts.shape[:-1])
+        for index in np.ndindex(out.shape):
+            out[index] = 1.0 - self.occupied[self.flat - shifts[index] @ strides].mean()
+        return out
+
+
+class _HeightCue:
+    """The mean mismatch (up to a constant, clipped at 5 cm) of 1 cm height maps of the scan's and
+    the view's top surfaces within ``radius`` of ``centre``, for shifts of the view in whole cells."""
+
+    def __init__(self, scan, view, centre, radius, search) -> None:
+        self.steps = int(round(search / _COARSE))
+        cells = 2 * (int(np.ceil(radius / _COARSE)) + self.steps)
+        origin = centre[:2] - cells * _COARSE / 2
+        middles = (np.arange(cells) + 0.5) * _COARSE - cells * _COARSE / 2
+        within = np.hypot(*np.meshgrid(middles, middles, indexing="ij")) <= radius
+        self.model = np.where(within, _height_map(scan, origin, cells), np.nan)
+        self.view = _height_map(view, origin, cells)
+
+    def costs(self, shifts: np.ndarray) -> np.ndarray:
+        out = np.full(shifts.shape[:-1], np.nan)
+        for index in np.ndindex(out.shape):
+            seen = np.roll(self.view, tuple(-shifts[index]), axis=(0, 1))
+            difference = (seen - self.model)[np.isfinite(seen) & np.isfinite(self.model)]
+            if len(difference) >= _MIN_SEEN:
+                out[index] = np.minimum(np.abs(difference - np.median(difference)), 0.05).mean()
+        return out
+
+
+def _height_map(points: np.ndarray, origin: np.ndarray, cells: int, top: float = 90.0) -> np.ndarray:
+    """(cells, cells) heights of the top surfaces over a square grid of ``_COARSE`` cells from
+    ``origin`` (x, y): per cell, the ``top`` percentile of its points' heights; NaN where empty."""
+    index = np.floor((points[:, :2] - origin) / _COARSE).astype(int)
+    inside = np.all((index >= 0) & (index < cells), axis=1)
+    flat = index[inside, 0] * cells + index[inside, 1]
+    heights = points[inside, 2]
+    order = np.lexsort((heights, flat))
+    flat, heights = flat[order], heights[order]
+    starts = np.flatnonzero(np.r_[True, flat[1:] != flat[:-1]]) if len(flat) else np.zeros(0, int)
+    counts = np.diff(np.r_[starts, len(flat)])
+    out = np.full(cells * cells, np.nan)
+    out[flat[starts]] = heights[starts + np.floor((counts - 1) * top / 100.0).astype(int)]
+    return out.reshape(cells, cells)
 
 
 def _parabola_vertex(costs: np.ndarray, best: tuple, axis: int) -> float:

@@ -14,6 +14,7 @@ from perception.grasps import (
     PointsError,
     check_points,
     filter_grasps,
+    TRUSTED_REGISTRATION,
     register_view,
     scene_around_object,
     sphere_rotations,
@@ -233,14 +234,15 @@ def test_a_view_of_the_scanned_scene_moved_by_the_localisation_error_is_register
     registration = register_view(scan, view, (0.0, 0.0, 0.8), heights=(0.72, 0.95))
     assert registration is not None
     np.testing.assert_allclose(registration.offset, offset, atol=0.005)
-    assert registration.confidence > 0.3
+    assert registration.confidence > TRUSTED_REGISTRATION
 
 
 def test_a_featureless_table_tells_nothing_and_an_empty_view_gives_no_registration():
     rng = np.random.default_rng(1)
-    table = noisy(rng, grid_points((-0.5, -0.5, 0.75), (1.0, 0, 0), (0, 1.0, 0), 0.004), 0.003)
-    flat = register_view(table, table + (0.05, 0.0, 0.0), (0.0, 0.0, 0.8))
-    assert flat is None or flat.confidence < 0.05, "every shift fits a flat table alike"
+    grid = grid_points((-0.5, -0.5, 0.75), (1.0, 0, 0), (0, 1.0, 0), 0.004)
+    view = noisy(rng, grid[::3], 0.004) + (0.05, 0.0, 0.0)
+    flat = register_view(noisy(rng, grid, 0.003), view, (0.0, 0.0, 0.8))
+    assert flat is None or flat.confidence < TRUSTED_REGISTRATION, "every shift fits a flat table alike"
     assert register_view(cluttered_table(rng), np.zeros((0, 3)), (0.0, 0.0, 0.8)) is None
 
 
