@@ -46,14 +46,16 @@ class GraspObject(Skill):
 
     The look corrects the robot's localisation error near the object (the scan-frame grasp would
     miss by that much); it is skipped when the target was observed live, and when no view agrees
-    with the scan. When the gripper closes on nothing or the object drops while lifting, the object
-    has moved: the leaf flags the target as lost so the tree localises it again.
+    with the scan. When the object drops on the way out (or the hand is stopped while holding it),
+    the object has moved: the leaf flags the target as lost so the tree localises it again, and
+    refuses the remaining grasps of the old position until then. Closing on nothing moves nothing:
+    that grasp is marked failed from every body pose of the plan, and the next one is tried.
     """
 
     def __init__(self, name: str = "grasp", *, choice_key: str = keys.CHOICE, target_key: str = keys.TARGET,
-                 scan_key: str = keys.SCAN, lost_key: str = keys.TARGET_LOST):
+                 scan_key: str = keys.SCAN, plan_key: str = keys.PLAN, lost_key: str = keys.TARGET_LOST):
         super().__init__(name, reads={"choice": choice_key, "target": target_key, "scan": scan_key,
-                                      "was_lost": lost_key}, writes={"lost": lost_key})
+                                      "plan": plan_key, "was_lost": lost_key}, writes={"lost": lost_key})
 
     def steps(self):
         choice = self.require("choice")
@@ -67,8 +69,8 @@ class GraspObject(Skill):
             yield self.robot.move_hand([*self._transit(retreat), retreat,
                                         offset_along_approach(grasp, -PREGRASP_BACKOFF), grasp])
             yield self.robot.set_gripper(0.0)
-            if not self.robot.state().holding:
-                self.write("lost", True)
+            if not self.robot.state().holding:  # fingers closing on air push nothing: try the next grasp
+                self._give_up_grasp(choice)
                 raise SkillFailure("the gripper closed on nothing: the object is not where expected")
         except SkillFailure:  # back off the way the hand came in, open only as wide as it came in
             yield self.robot.set_gripper(min(GRIPPER_MAX_OPENING, choice.grasp_width))
@@ -84,6 +86,13 @@ class GraspObject(Skill):
             raise SkillFailure("the object slipped out of the gripper while lifting it out")
         shift = f", shifted {100 * np.linalg.norm(offset):.1f} cm to where it was seen" if offset.any() else ""
         self.feedback_message = f"holding the object (grasp {choice.grasp_index}{shift})"
+
+    def _give_up_grasp(self, choice) -> None:
+        """A grasp that closed on nothing fails from any body pose (its approach and fingers are
+        the same): mark it failed with every body pose in the plan, not just this pair."""
+        plan = self.read("plan")
+        if plan is not None:
+            plan.failed_pairs.update((body, choice.grasp_index) for body in range(len(plan.body_poses)))
 
     def _transit(self, retreat: np.ndarray) -> list[np.ndarray]:
         """Waypoints from the hand (stowed, in front of the body) to the approach's start: first up or

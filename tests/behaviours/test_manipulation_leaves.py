@@ -9,7 +9,7 @@ import pytest
 from py_trees.common import Status
 
 from behaviours import keys
-from behaviours.fetch_plan import Choice
+from behaviours.fetch_plan import Choice, FetchPlan
 from behaviours.manipulation import APPROACH_START, PREGRASP_BACKOFF, Carry, GraspObject, Release
 from perception.geometry import make_pose
 from perception.query import QueryMatch
@@ -27,9 +27,9 @@ def choice():
     return choice
 
 
-def standing_robot(**kwargs) -> FakeRobot:
+def standing_robot(kind: type[FakeRobot] = FakeRobot, **kwargs) -> FakeRobot:
     """A scripted robot standing at the map origin, its hand stowed in front of the body."""
-    robot = FakeRobot(**kwargs)
+    robot = kind(**kwargs)
     hand = make_pose(translation=(0.55, 0.0, SPOT.body_height + 0.12))
     robot.state_now = replace(robot.state_now, body_pose=make_pose(translation=(0.0, 0.0, SPOT.body_height)),
                               hand_pose=hand)
@@ -59,15 +59,43 @@ def test_grasp_comes_straight_in_closes_and_takes_the_object_out_the_way_it_came
     assert along_approach([out], grasp)[0] == pytest.approx(-APPROACH_START), "holding it, back the way in"
 
 
-def test_grasp_closing_on_nothing_fails_flags_the_object_lost_and_backs_off(choice):
+def test_grasp_closing_on_nothing_fails_and_backs_off_leaving_the_object_where_it_was(choice):
+    py_trees.blackboard.Blackboard.set(keys.TARGET_LOST, False)
     robot = standing_robot(holding_after_close=False)
     leaf = GraspObject()
     assert tick_until_done(leaf, resources_for(robot)) == Status.FAILURE
     assert "closed on nothing" in leaf.feedback_message
-    assert py_trees.blackboard.Blackboard.get(keys.TARGET_LOST) is True
+    assert py_trees.blackboard.Blackboard.get(keys.TARGET_LOST) is False, "the next grasp may be tried"
     assert [name for name, _ in robot.calls][-2:] == ["set_gripper", "move_hand"]  # open, back off
     assert robot.calls[-2][1][0] == pytest.approx(choice.grasp_width), "no wider than it came in"
     assert along_approach(robot.calls[-1][1][0], choice.grasp_pose)[0] == pytest.approx(-APPROACH_START)
+
+
+def test_a_grasp_that_closed_on_nothing_is_given_up_from_every_body_pose(choice):
+    plan = FetchPlan(np.zeros((3, 5)), np.repeat(np.eye(4)[None], 3, axis=0),
+                     np.repeat(choice.grasp_pose[None], 5, axis=0), np.full(5, 0.06))
+    py_trees.blackboard.Blackboard.set(keys.PLAN, plan)
+    assert tick_until_done(GraspObject(), resources_for(standing_robot(holding_after_close=False))) == Status.FAILURE
+    assert plan.failed_pairs == {(body, choice.grasp_index) for body in range(3)}
+    assert plan.next_choice().grasp_index != choice.grasp_index
+
+
+class SlippingRobot(FakeRobot):
+    """A scripted robot whose object slips out of the fingers on the way out."""
+
+    def move_hand(self, poses, duration=None):
+        command = super().move_hand(poses, duration)
+        if self.state_now.holding:
+            self.state_now = replace(self.state_now, holding=False)
+        return command
+
+
+def test_an_object_that_slips_out_on_the_way_out_is_flagged_lost(choice):
+    robot = standing_robot(SlippingRobot)
+    leaf = GraspObject()
+    assert tick_until_done(leaf, resources_for(robot)) == Status.FAILURE
+    assert "slipped" in leaf.feedback_message
+    assert py_trees.blackboard.Blackboard.get(keys.TARGET_LOST) is True, "it fell: localise it again"
 
 
 def test_grasp_fails_when_the_arm_collides(choice):
