@@ -155,3 +155,16 @@ def tick_until_done(behaviour: py_trees.behaviour.Behaviour, resources: Resource
         if behaviour.status != Status.RUNNING:
             return behaviour.status
     raise AssertionError(f"{behaviour.name} still RUNNING after {max_ticks} ticks")
+
+
+class WordEncoder:
+    """A tiny deterministic text encoder: one dimension per known word, L2-normalised."""
+
+    name = "words"
+
+    def __init__(self, words: tuple[str, ...]):
+        self.words, self.dim = words, len(words)
+
+    def encode(self, texts):
+        out = np.array([[float(w in t) for w in self.words] for t in texts], dtype=np.float32) + 1e-3
+        return out / np.linalg.norm(out, axis=1, keepdims=True)

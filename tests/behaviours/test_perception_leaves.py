@@ -13,6 +13,7 @@ from behaviours.localize import LocalizeObject
 from behaviours.navigate import Navigate
 from behaviours.plan_body_pose import PlanBodyPose
 from tests.fakes import FakeRobot, resources_for, tick_until_done
+from tests.fakes import WordEncoder
 from perception.body_planning import ObstacleMap
 from perception.geometry import frame_from_x_axis, planar_pose
 from perception.grasps import Grasps
@@ -23,15 +24,8 @@ from tests.perception.planning_scene import table_room
 board = py_trees.blackboard.Blackboard
 
 
-class WordEncoder:
-    """A tiny deterministic text encoder: one dimension per known word."""
-
-    name, dim = "words", 4
-    words = ("mug", "table", "lamp", "shoe")
-
-    def encode(self, texts):
-        out = np.array([[float(w in t) for w in self.words] for t in texts], dtype=np.float32) + 1e-3
-        return out / np.linalg.norm(out, axis=1, keepdims=True)
+def word_encoder():
+    return WordEncoder(("mug", "table", "lamp", "shoe"))
 
 
 @pytest.fixture
@@ -41,7 +35,7 @@ def room():
     masks = np.zeros((len(room.points), 2), dtype=bool)
     masks[:, 0] = room.target_mask
     masks[:, 1] = ~room.target_mask & (room.points[:, 2] > 0.3)
-    features = WordEncoder().encode(["mug", "table"])
+    features = word_encoder().encode(["mug", "table"])
     scan = Scan("synthetic", room.points, np.full_like(room.points, 0.5), masks, features,
                 {"query_template": "{}", "text_encoder": "words"})
     board.set(keys.SCAN, scan)
@@ -56,7 +50,7 @@ def target_of(room, scan):
 def test_localize_finds_the_queried_mask(room):
     board.set(keys.QUERY, "mug")
     leaf = LocalizeObject()
-    assert tick_until_done(leaf, resources_for(FakeRobot(), text_encoder=WordEncoder())) == Status.SUCCESS
+    assert tick_until_done(leaf, resources_for(FakeRobot(), text_encoder=word_encoder())) == Status.SUCCESS
     target = board.get(keys.TARGET)
     assert target.mask_index == 0
     assert np.allclose(target.centroid, room[0].centroid)
@@ -65,7 +59,7 @@ def test_localize_finds_the_queried_mask(room):
 def test_localize_with_no_match_lists_the_candidates(room):
     board.set(keys.QUERY, "lamp")
     leaf = LocalizeObject(threshold=0.9)
-    assert tick_until_done(leaf, resources_for(FakeRobot(), text_encoder=WordEncoder())) == Status.FAILURE
+    assert tick_until_done(leaf, resources_for(FakeRobot(), text_encoder=word_encoder())) == Status.FAILURE
     assert "lamp" in leaf.feedback_message and "mask" in leaf.feedback_message
 
 
@@ -73,7 +67,7 @@ def test_localize_with_no_match_lists_the_candidates(room):
 def test_localize_refuses_an_empty_query(room, query):
     board.set(keys.QUERY, query)
     leaf = LocalizeObject()
-    assert tick_until_done(leaf, resources_for(FakeRobot(), text_encoder=WordEncoder())) == Status.FAILURE
+    assert tick_until_done(leaf, resources_for(FakeRobot(), text_encoder=word_encoder())) == Status.FAILURE
     assert "empty" in leaf.feedback_message
 
 
