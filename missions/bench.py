@@ -7,6 +7,7 @@ import statistics
 from collections import defaultdict
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -78,6 +79,24 @@ def _table(trials: list[Trial]) -> tuple[str, dict[str, float]]:
     return "\n".join(lines), rates
 
 
+def run_trials(trials: int, run_trial: Callable[[int], tuple], describe: Callable[[object], str]
+               ) -> tuple[list, dict[str, list[float]]]:
+    """Run ``run_trial(index)`` for each trial, print each outcome as it ends, and gather the
+    trials and the wall time of every perception job."""
+    results: list = []
+    compute: dict[str, list[float]] = defaultdict(list)
+    for index in range(trials):
+        trial, times = run_trial(index)
+        results.append(trial)
+        for job, values in times.items():
+            compute[job].extend(values)
+        mark = "ok  " if trial.success else "FAIL"
+        why = "" if trial.success else f"  {trial.failed_leaf}: {trial.reason}"
+        print(f"[{mark}] seed {trial.seed:4d} {describe(trial)} robot {trial.robot_time:6.1f} s "
+              f"wall {trial.wall_time:5.1f} s{why}", flush=True)
+    return results, compute
+
+
 def print_skill_times(compute: dict[str, list[float]], walls: list[float]) -> dict[str, dict]:
     """Print (and return) the wall time per perception job, and per trial."""
     print("\ntime per skill (wall seconds per call, this machine):")
@@ -102,19 +121,10 @@ def run_bench(mission: str, *, trials: int, seed: int, recovery: bool, json_path
     if trials <= 0:
         raise ValueError(f"--trials must be positive, got {trials}")
     encoder = MiniLMEncoder()
-    results: list[Trial] = []
-    compute: dict[str, list[float]] = defaultdict(list)
-    for index in range(trials):
-        trial, times = run_fetch_trial(seed + index, CELLS[index % len(CELLS)], recovery, encoder,
-                                       record, logs_dir)
-        results.append(trial)
-        for job, values in times.items():
-            compute[job].extend(values)
-        mark = "ok  " if trial.success else "FAIL"
-        why = "" if trial.success else f"  {trial.failed_leaf}: {trial.reason}"
-        print(f"[{mark}] seed {trial.seed:4d} {trial.object:<14} {trial.object_difficulty:>6}/"
-              f"{trial.placement:<6} robot {trial.robot_time:6.1f} s wall {trial.wall_time:5.1f} s{why}",
-              flush=True)
+    results, compute = run_trials(
+        trials, lambda index: run_fetch_trial(seed + index, CELLS[index % len(CELLS)], recovery, encoder,
+                                              record, logs_dir),
+        lambda t: f"{t.object:<14} {t.object_difficulty:>6}/{t.placement:<6}")
     table, rates = _table(results)
     success_rate = sum(t.success for t in results) / len(results)
     print(f"\nfetch success {success_rate:.0%} over {len(results)} trials "

@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import json
 import statistics
-from collections import defaultdict
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from behaviours import keys
-from missions.bench import print_skill_times
+from missions.bench import print_skill_times, run_trials
 from missions.runner import RunOptions, run_mission
 from missions.simulation import simulated_site
 from perception.geometry import invert, transform_points
@@ -87,18 +86,9 @@ def run_search_bench(*, trials: int, seed: int, recovery: bool, json_path: Path 
     if trials <= 0:
         raise ValueError(f"--trials must be positive, got {trials}")
     encoder = MiniLMEncoder()
-    results: list[SearchTrial] = []
-    compute: dict[str, list[float]] = defaultdict(list)
-    for index in range(trials):
-        trial, times = run_search_trial(seed + index, recovery, encoder, record, logs_dir)
-        results.append(trial)
-        for job, values in times.items():
-            compute[job].extend(values)
-        mark = "ok  " if trial.success else "FAIL"
-        why = "" if trial.success else f"  {trial.failed_leaf}: {trial.reason}"
-        print(f"[{mark}] seed {trial.seed:4d} {trial.object:<10} drawers {trial.drawers_found}/"
-              f"{trial.drawers_true} robot {trial.robot_time:6.1f} s wall {trial.wall_time:5.1f} s{why}",
-              flush=True)
+    results, compute = run_trials(
+        trials, lambda index: run_search_trial(seed + index, recovery, encoder, record, logs_dir),
+        lambda t: f"{t.object:<10} drawers {t.drawers_found}/{t.drawers_true}")
     success_rate = sum(t.success for t in results) / len(results)
     handle = [e for t in results for e in t.handle_errors]
     axis = [e for t in results for e in t.axis_errors]
