@@ -48,8 +48,8 @@ class GraspObject(Skill):
     miss by that much); it is skipped when the target was observed live, and when no view agrees
     with the scan. When the object drops on the way out (or the hand is stopped while holding it),
     the object has moved: the leaf flags the target as lost so the tree localises it again, and
-    refuses the remaining grasps of the old position until then. Closing on nothing moves nothing:
-    that grasp is marked failed from every body pose of the plan, and the next one is tried.
+    refuses the remaining grasps of the old position until then. Closing without a hold moves
+    nothing: that grasp is marked failed from every body pose of the plan, and the next one is tried.
     """
 
     def __init__(self, name: str = "grasp", *, choice_key: str = keys.CHOICE, target_key: str = keys.TARGET,
@@ -68,10 +68,11 @@ class GraspObject(Skill):
         try:
             yield self.robot.move_hand([*self._transit(retreat), retreat,
                                         offset_along_approach(grasp, -PREGRASP_BACKOFF), grasp])
-            yield self.robot.set_gripper(0.0)
+            closed = yield self.robot.set_gripper(0.0)
             if not self.robot.state().holding:  # fingers closing on air push nothing: try the next grasp
                 self._give_up_grasp(choice)
-                raise SkillFailure("the gripper closed on nothing: the object is not where expected")
+                why = f" ({closed.message})" if getattr(closed, "message", "") else ""
+                raise SkillFailure(f"the gripper closed without holding the object{why}")
         except SkillFailure:  # back off the way the hand came in, open only as wide as it came in
             yield self.robot.set_gripper(min(GRIPPER_MAX_OPENING, choice.grasp_width))
             yield self.robot.move_hand([retreat])
@@ -88,8 +89,8 @@ class GraspObject(Skill):
         self.feedback_message = f"holding the object (grasp {choice.grasp_index}{shift})"
 
     def _give_up_grasp(self, choice) -> None:
-        """A grasp that closed on nothing fails from any body pose (its approach and fingers are
-        the same): mark it failed with every body pose in the plan, not just this pair."""
+        """A grasp the gripper closed without holding on fails from any body pose (its approach and
+        fingers are the same): mark it failed with every body pose in the plan, not just this pair."""
         plan = self.read("plan")
         if plan is not None:
             plan.failed_pairs.update((body, choice.grasp_index) for body in range(len(plan.body_poses)))

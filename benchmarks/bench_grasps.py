@@ -2,7 +2,8 @@
 
 Run: .venv/bin/python benchmarks/bench_grasps.py   (target: at most 2 s per object on 2 cores)
 The scene is synthetic: a floor, a wall, a table with two clutter boxes, sampled to points, with
-1 mm scanner noise on the objects. The whole scan (object included) is handed to the sampler.
+1 mm scanner noise on the objects (3 mm, the simulated pre-scan's, on the flat ones and the bowl).
+The whole scan (object included) is handed to the sampler.
 """
 
 from __future__ import annotations
@@ -16,9 +17,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from perception.antipodal import AntipodalSampler  # noqa: E402
-from tests.perception.grasp_shapes import box_points, cylinder_points, grid_points  # noqa: E402
+from tests.perception.grasp_shapes import box_points, cylinder_points, grid_points, tube_points  # noqa: E402
 
 NOISE = 0.001  # m, standard deviation
+SCAN_NOISE = 0.003  # the simulated pre-scan's
 TABLE_TOP = np.array([0.0, -0.1, 0.75])
 
 
@@ -34,6 +36,11 @@ def room(rng: np.random.Generator) -> np.ndarray:
     return np.concatenate(parts)
 
 
+def lying(points: np.ndarray) -> np.ndarray:
+    """The points of a box lying on the table, without the face it rests on (the scanner cannot see it)."""
+    return points[points[:, 2] > TABLE_TOP[2] + 1e-6]
+
+
 def main() -> None:
     rng = np.random.default_rng(7)
     scene = room(rng)
@@ -42,11 +49,16 @@ def main() -> None:
         "can r 3.3 x 12 cm, 1500 pts": cylinder_points(rng, 0.033, 0.12, 1500, TABLE_TOP),
         "small box 4x4x8 cm, 500 pts": box_points(rng, (0.04, 0.04, 0.08), 500, TABLE_TOP + (0, 0, 0.04)),
         "big box 12x10x20 cm, 5000 pts": box_points(rng, (0.12, 0.1, 0.2), 5000, TABLE_TOP + (0, 0, 0.1)),
+        "flat book 22x13x2.5 cm, 2500 pts": lying(box_points(rng, (0.22, 0.13, 0.025), 2500,
+                                                             TABLE_TOP + (0, 0, 0.0125))),
+        "thin bar 12x2.5x1 cm, 400 pts": lying(box_points(rng, (0.12, 0.025, 0.01), 400, TABLE_TOP + (0, 0, 0.005))),
+        "bowl r 9 cm, 3000 pts": tube_points(rng, 0.075, 0.091, 0.06, 3000, TABLE_TOP),
     }
+    noise = {name: SCAN_NOISE if name.startswith(("flat", "thin", "bowl")) else NOISE for name in objects}
     sampler = AntipodalSampler()
     print(f"scene: {len(scene)} points; sampler: {sampler.num_views} views, {sampler.num_samples} seeds")
     for name, points in objects.items():
-        points = points + rng.normal(scale=NOISE, size=points.shape)
+        points = points + rng.normal(scale=noise[name], size=points.shape)
         whole_scan = np.concatenate([scene, points])
         sampler.estimate(points, whole_scan)  # warm up
         runs = []

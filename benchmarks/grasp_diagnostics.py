@@ -1,17 +1,19 @@
 """Which sampled grasps would the simulator accept? Per object kind and placement difficulty.
 
-Run: .venv/bin/python benchmarks/grasp_diagnostics.py [--seeds 2] [--kinds book,mug] [--offset 0.01]
+Run: .venv/bin/python benchmarks/grasp_diagnostics.py [--seeds 2] [--kinds book,mug] [--mask]
 
 For each kind and placement it builds seeded rooms (``robot.sim.rooms.generate_room``), writes
 their simulated pre-scans (mask features from a cheap hashing encoder: no query is made), takes
-the target's scan points from the scan's ground truth (a diagnostic may; the mission may not),
-runs the :class:`AntipodalSampler` on them with the whole scan as the scene, and executes each
+the target's scan points from the scan's ground truth (a diagnostic may; the mission may not) or,
+with ``--mask``, its instance mask (with the simulated segmentation's errors, as the mission sees
+it), runs the :class:`AntipodalSampler` on them with the whole scan as the scene, and executes each
 grasp in the simulator's physics at the true object, the way ``GraspObject`` does: open to the
-grasp's width, move straight in from 0.3 m back along the approach (gripper collision-checked
-every 5 mm), close (antipodal contacts inside the friction cone), take it out the way the hand came in. It prints, per kind
-and placement: grasps returned, how many the planner may use (approach at most 0.3 up), how many
-the simulator accepts, how many still hold with the hand shifted by ``--offset`` in the four
-horizontal directions (the robot's localisation error), the mean slip chance, and why the rest fail.
+grasp's width, move straight in from 0.3 m back along the approach (gripper collision-checked every
+5 mm), close (antipodal contacts inside the friction cone), take it out the way the hand came in.
+It prints, per kind and placement: grasps returned, how many the planner may use (approach at most
+0.3 up), how many the simulator accepts, how many still hold with the hand shifted by ``--offset``
+(1 cm) in the four horizontal directions (what is left of the robot's localisation error), the mean
+slip chance, and why the rest fail.
 """
 
 from __future__ import annotations
@@ -97,8 +99,8 @@ class SimulatedGrasp:
         boxes = [GRIPPER.boxes(pose, opening) for pose in poses]
         corners = np.concatenate([box.corners() for step in boxes for box in step])
         low, high = corners.min(axis=0), corners.max(axis=0)
-        near = [name for name in self.world.bodies if name != skip
-                and np.all(self.meshes.placed(name).bounds[0] <= high) and np.all(self.meshes.placed(name).bounds[1] >= low)]
+        bounds = {name: self.meshes.placed(name).bounds for name in self.world.bodies if name != skip}
+        near = [name for name, (lo, hi) in bounds.items() if np.all(lo <= high) and np.all(hi >= low)]
         for step in boxes:
             for name in near:
                 if self.collider.penetrates(step, name):

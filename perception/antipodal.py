@@ -191,7 +191,7 @@ def _levels(heights: np.ndarray, low: float, high: float, step: float = 0.002) -
     standing around, which spread their points evenly over the heights, are not."""
     counts, edges = np.histogram(heights, bins=np.arange(low - 0.01, high + 0.01 + step, step))
     counts = np.convolve(counts, np.ones(3), mode="same")
-    reach = int(round(0.01 / step))
+    reach = round(0.01 / step)
     padded = np.pad(counts, reach)
     beside = np.maximum(padded[: len(counts)], padded[2 * reach :])
     local_max = np.max(np.lib.stride_tricks.sliding_window_view(padded, 2 * reach + 1), axis=1)

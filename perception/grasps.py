@@ -358,14 +358,16 @@ def register_view(
     centre = np.asarray(centre, dtype=float)
     if centre.shape != (3,) or not np.all(np.isfinite(centre)):
         raise PointsError(f"centre: expected a finite 3-vector, got {centre!r}")
-    low, high = (centre[2] - 0.3, centre[2] + 0.3) if heights is None else heights
+    low, high = (centre[2] - 0.3, centre[2] + 0.3) if heights is None else (float(h) for h in heights)
+    if not low < high:
+        raise PointsError(f"heights: expected (low, high) with low < high, got {heights!r}")
     scan_points = scan_points[(scan_points[:, 2] >= low) & (scan_points[:, 2] <= high)]
     view_points = view_points[(view_points[:, 2] >= low) & (view_points[:, 2] <= high)]
     voxels = _VoxelCue(scan_points, view_points, centre, low, high, radius, search)
     if len(voxels.seen) < _MIN_SEEN:
         return None
     tops = _HeightCue(scan_points, view_points, centre, radius, search)
-    steps = int(round(search / _COARSE))
+    steps = round(search / _COARSE)
     shifts = np.arange(-steps, steps + 1)
     grid = np.array([[(x, y) for y in shifts] for x in shifts])  # whole centimetres
     coarse = voxels.costs(grid * _RATIO)
@@ -376,22 +378,24 @@ def register_view(
     best = np.unravel_index(np.argmin(cost), cost.shape)
     if min(best) == 0 or max(best) == 2 * steps:  # the best shift is at the edge of the search
         return None
-    # the best shift's lead over a typical one, in units of the cost's shift-to-shift jitter (how far
-    # each cost strays from the mean of its neighbours): a flat table's best is a lucky draw of that
-    typical = float(np.median(cost))
-    padded = np.pad(cost, 1, mode="edge")
-    neighbours = sum(np.roll(np.roll(padded, dx, 0), dy, 1) for dx in (-1, 0, 1) for dy in (-1, 0, 1))[1:-1, 1:-1]
-    jitter = 1.4826 * float(np.median(np.abs(cost - (neighbours - cost) / 8.0)))
-    confidence = (typical - float(cost[best])) / max(jitter, 1e-9)
     offset = np.zeros(3)
     for axis in range(2):
         offset[axis] = (grid[best][axis] + _parabola_vertex(cost, best, axis)) * _COARSE
-    return Registration(offset, float(confidence))
+    return Registration(offset, _lead(cost, best))
+
+
+def _lead(cost: np.ndarray, best: tuple) -> float:
+    """The best cost's lead over the typical one, in units of the costs' shift-to-shift jitter (how
+    far each strays from the mean of its 8 neighbours): on a flat table the best is a lucky draw."""
+    padded = np.pad(cost, 1, mode="edge")
+    around = sum(np.roll(np.roll(padded, dx, 0), dy, 1) for dx in (-1, 0, 1) for dy in (-1, 0, 1))[1:-1, 1:-1]
+    jitter = 1.4826 * float(np.median(np.abs(cost - (around - cost) / 8.0)))
+    return (float(np.median(cost)) - float(cost[best])) / max(jitter, 1e-9)
 
 
 _FINE, _COARSE = 0.005, 0.01
 """Voxel size and the step of the search (and the height maps' cells) of :func:`register_view` (m)."""
-_RATIO = int(round(_COARSE / _FINE))
+_RATIO = round(_COARSE / _FINE)
 _MIN_SEEN = 50
 """A view with fewer voxels near the object than this makes no registration."""
 
@@ -430,7 +434,7 @@ class _HeightCue:
     the view's top surfaces within ``radius`` of ``centre``, for shifts of the view in whole cells."""
 
     def __init__(self, scan, view, centre, radius, search) -> None:
-        self.steps = int(round(search / _COARSE))
+        self.steps = round(search / _COARSE)
         cells = 2 * (int(np.ceil(radius / _COARSE)) + self.steps)
         origin = centre[:2] - cells * _COARSE / 2
         middles = (np.arange(cells) + 0.5) * _COARSE - cells * _COARSE / 2

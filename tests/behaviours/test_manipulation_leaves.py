@@ -64,7 +64,7 @@ def test_grasp_closing_on_nothing_fails_and_backs_off_leaving_the_object_where_i
     robot = standing_robot(holding_after_close=False)
     leaf = GraspObject()
     assert tick_until_done(leaf, resources_for(robot)) == Status.FAILURE
-    assert "closed on nothing" in leaf.feedback_message
+    assert "closed without holding" in leaf.feedback_message
     assert py_trees.blackboard.Blackboard.get(keys.TARGET_LOST) is False, "the next grasp may be tried"
     assert [name for name, _ in robot.calls][-2:] == ["set_gripper", "move_hand"]  # open, back off
     assert robot.calls[-2][1][0] == pytest.approx(choice.grasp_width), "no wider than it came in"

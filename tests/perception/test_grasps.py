@@ -9,12 +9,12 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from perception.grasps import (
+    TRUSTED_REGISTRATION,
     GraspLayoutError,
     Grasps,
     PointsError,
     check_points,
     filter_grasps,
-    TRUSTED_REGISTRATION,
     register_view,
     scene_around_object,
     sphere_rotations,
@@ -251,3 +251,5 @@ def test_registration_inputs_are_checked():
         register_view(np.zeros((10, 3)), np.zeros((10, 2)), (0.0, 0.0, 0.0))
     with pytest.raises(PointsError, match="centre"):
         register_view(np.zeros((10, 3)), np.zeros((10, 3)), (0.0, np.nan, 0.0))
+    with pytest.raises(PointsError, match="heights"):
+        register_view(np.zeros((10, 3)), np.zeros((10, 3)), (0.0, 0.0, 0.0), heights=(0.9, 0.7))
