@@ -42,12 +42,14 @@ def object_position(capture, box) -> np.ndarray | None:
     return transform_points(capture.camera_pose, point)[0]
 
 
-INSPECTION_VIEWS = ((55.0, 0.45), (65.0, 0.40), (48.0, 0.50))
-"""(pitch in degrees, camera distance in metres) of the looks into a drawer, in order."""
+INSPECTION_VIEWS = ((75.0, 0.40), (68.0, 0.42), (75.0, 0.50))
+"""(pitch in degrees, camera distance in metres) of the looks into a drawer, in order. Steep: in
+rendered drawers 0.25-0.3 m open, looks at 55 degrees or flatter often saw nothing of an object
+lying low behind the front (benchmarks/inspection_views.py measures it)."""
 
 
 class InspectDrawer(Skill):
-    """Holds the hand camera over the open drawer (pitched down about 55 degrees) and runs the
+    """Holds the hand camera over the open drawer (pitched steeply down) and runs the
     zero-shot detector for the query, from up to three views: the majority decides (two that
     agree end it early), so one missed or false detection does not decide the search. Writes a
     :class:`Finding` (or None)."""

@@ -6,23 +6,33 @@ import numpy as np
 
 from behaviours import keys
 from behaviours.skill import Compute, Skill
-from perception.body_planning import ObstacleMap, plan_body_poses
+from perception.body_planning import BODY_MARGIN, NoBodyPoseError, ObstacleMap, plan_body_poses
 from perception.drawers import fuse_detections
 from perception.drawers.view import DrawerView, drawers_in_view
 from perception.viewpoints import hand_look_at, plan_viewpoints
 
 VIEW_RADII = (1.75, 2.0, 2.25)  # the reference code's rings for drawer views
 VIEWS_PER_RING = 64
+VIEW_MARGIN = 0.25
+"""Clearance (m) a view keeps from everything but the cabinet where the room allows: a view may stand
+anywhere on its ring, and metres from the start a degree of heading error moves the body several
+centimetres (the walk plans with BODY_MARGIN, the fallback when no view keeps this much)."""
 
 
 def _plan_views(cabinet, scan, count: int):
     obstacles = ObstacleMap.from_scan(scan.points, exclude=cabinet.point_indices)
-    candidates = plan_body_poses(cabinet.points, obstacles, radii=VIEW_RADII, per_ring=VIEWS_PER_RING)
+    try:
+        candidates = plan_body_poses(cabinet.points, obstacles, radii=VIEW_RADII, per_ring=VIEWS_PER_RING,
+                                     margin=VIEW_MARGIN)
+    except NoBodyPoseError:
+        candidates = plan_body_poses(cabinet.points, obstacles, radii=VIEW_RADII, per_ring=VIEWS_PER_RING,
+                                     margin=BODY_MARGIN)
     return [candidates[i].pose for i in plan_viewpoints(candidates, count)]
 
 
 class PlanViewpoints(Skill):
-    """Valid body poses around the cabinet (rings at 1.75-2.25 m), picked by farthest-point sampling."""
+    """Valid body poses around the cabinet (rings at 1.75-2.25 m, VIEW_MARGIN clear of the rest where
+    possible), picked by farthest-point sampling."""
 
     def __init__(self, name: str = "plan viewpoints", *, count: int = 3,
                  cabinet_key: str = keys.CABINET, scan_key: str = keys.SCAN,

@@ -69,12 +69,14 @@ FINGERPRINT = "world.sha256"
 
 
 def world_fingerprint(world: World) -> str:
-    """A digest of every body's name, label and pose: changes whenever the room would."""
+    """A digest of every body's name, label, pose and shape: changes whenever the room would."""
     digest = hashlib.sha256()
     for name in sorted(world.bodies):
         body = world.bodies[name]
         digest.update(f"{name}|{body.label}|".encode())
         digest.update(np.round(body.pose, 6).tobytes())
+        for part in body.parts:
+            digest.update(np.round(np.asarray(part.mesh.vertices), 6).tobytes())
     return digest.hexdigest()
 
 

@@ -154,7 +154,9 @@ def _bowl(rng: np.random.Generator) -> list[Part]:
 
 
 def _book(rng: np.random.Generator) -> list[Part]:
-    length, width, thickness = rng.uniform(0.21, 0.26), rng.uniform(0.15, 0.2), rng.uniform(0.02, 0.045)
+    # paperback to trade-paperback sizes: lying flat, a book can only be held across its width, and
+    # Spot's gripper opens 0.175 m (the 15-20 cm books drawn before could not be held at all)
+    length, width, thickness = rng.uniform(0.18, 0.24), rng.uniform(0.11, 0.155), rng.uniform(0.02, 0.045)
     cover = vary_color(rng, [(0.6, 0.1, 0.1), (0.1, 0.2, 0.45), (0.15, 0.4, 0.2), (0.3, 0.3, 0.3)])
     pages = vary_color(rng, [(0.95, 0.93, 0.85)], 0.02)
     board = 0.003
