@@ -12,7 +12,7 @@ cabinet's side, a wall) looks the same to depth.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import NamedTuple
 
 import cv2
@@ -140,8 +140,34 @@ class GeometricDrawerDetector:
 
     def _plane_detections(self, plane: _Plane, depth, valid, claimed, seams, rays: _Rays
                           ) -> tuple[np.ndarray, list[Detection2D]]:
+        """The pixels on ``plane`` and the fronts and handles found on it, worked out in the window of
+        the image where pixels lie within reach of the plane (a front and its handle), grown by a margin
+        the line medians need: a cabinet seldom fills the picture, and the work scales with the pixels."""
+        n = plane.normal.astype(np.float32)
+        signed = depth * (n[0] * rays.x[None, :] + n[1] * rays.y[:, None] + n[2]) + np.float32(plane.offset)
+        reach = self.config.handle_offset[1] + 2 * self.config.plane_distance
+        rows, cols = np.nonzero(valid & (np.abs(signed) < reach))
+        in_plane = np.zeros_like(valid)
+        if len(rows) == 0:
+            return in_plane, []
+        height, width = valid.shape
+        r0, r1 = max(int(rows.min()) - _WINDOW_MARGIN, 0), min(int(rows.max()) + _WINDOW_MARGIN + 1, height)
+        c0, c1 = max(int(cols.min()) - _WINDOW_MARGIN, 0), min(int(cols.max()) + _WINDOW_MARGIN + 1, width)
+        window = (slice(r0, r1), slice(c0, c1))
+        border = (c0 == 0, r0 == 0, c1 == width, r1 == height)
+        local, found = self._window_detections(
+            plane, signed[window], depth[window], valid[window], claimed[window],
+            None if seams is None else seams[window], _Rays(rays.x[c0:c1], rays.y[r0:r1], rays.focal_area), border)
+        in_plane[window] = local
+        return in_plane, [replace(d, box=(d.box[0] + c0, d.box[1] + r0, d.box[2] + c0, d.box[3] + r0))
+                          for d in found]
+
+    def _window_detections(self, plane: _Plane, signed, depth, valid, claimed, seams, rays: _Rays, border
+                           ) -> tuple[np.ndarray, list[Detection2D]]:
         """The pixels on ``plane`` and the fronts (among pixels not ``claimed`` by an earlier plane) and
-        handles found on it; a handle must lie on a front, and a front needs a handle unless ``bare_fronts``.
+        handles found on it, in one window of the image (``signed``: each pixel's distance from the plane;
+        ``border``: whether the window's left, top, right, bottom edge is the image's); a handle must lie on
+        a front, and a front needs a handle unless ``bare_fronts``.
 
         Distances from the plane are judged after 5- and 15-pixel medians along each pixel's row and
         column, which suppress depth noise and dropouts yet keep thin lines: a median along a seam stays
@@ -149,8 +175,6 @@ class GeometricDrawerDetector:
         the long one sees shallow ones through more noise). Front pixels must have every median on the
         plane and no dark line in the colour image (``seams``); tolerances grow with the plane's noise."""
         cfg = self.config
-        n = plane.normal.astype(np.float32)
-        signed = depth * (n[0] * rays.x[None, :] + n[1] * rays.y[:, None] + n[2]) + np.float32(plane.offset)
         in_plane = valid & (np.abs(signed) < max(cfg.plane_distance, 2.0 * plane.noise))
         behind = np.where(valid, signed, np.float32(-1.0))  # no depth counts as a deep seam
         core = np.ones_like(valid) if seams is None else ~seams
@@ -167,7 +191,7 @@ class GeometricDrawerDetector:
         max_spread = cfg.max_handle_spread + 2.6 * plane.noise  # 2.6 sigma: the 10-90 % width of the noise
         handles = self._handles(proud, in_plane, valid, depth, rays, plane, max_spread, recessed=False)
         handles += self._handles(recessed, in_plane, valid, depth, rays, plane, max_spread, recessed=True)
-        fronts, owner = self._fronts(core & ~claimed, depth, rays, plane)
+        fronts, owner = self._fronts(core & ~claimed, depth, rays, plane, border)
         handles = [h for h in handles if owner[_pixel(h.center, owner.shape)] >= 0]  # on a front
         if not cfg.bare_fronts:
             owners = {int(owner[_pixel(h.center, owner.shape)]) for h in handles}
@@ -188,12 +212,13 @@ class GeometricDrawerDetector:
         normal, offset = least_squares_plane(members)
         return (normal, offset) if offset > 0 else (-normal, -offset)
 
-    def _fronts(self, mask: np.ndarray, depth: np.ndarray, rays: _Rays, plane: _Plane
+    def _fronts(self, mask: np.ndarray, depth: np.ndarray, rays: _Rays, plane: _Plane, border
                 ) -> tuple[list[Detection2D], np.ndarray]:
         """Drawer fronts: 4-connected regions of ``mask`` (front pixels), eroded by one pixel so that thin
         seams separate them, of a front's size and filling most of their width x height on the plane (a
-        rectangle does at any viewing angle; confidence = that fill). Also an image of which front's
-        outline, holes filled, each pixel lies in (-1: none), to tell which handles sit on a front."""
+        rectangle does at any viewing angle; confidence = that fill, less for a front the image's
+        ``border`` cuts). Also an image of which front's outline, holes filled, each pixel lies in (-1:
+        none), to tell which handles sit on a front."""
         cfg = self.config
         height, width = mask.shape
         eroded = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8))
@@ -216,7 +241,8 @@ class GeometricDrawerDetector:
             filled = np.zeros_like(region)
             cv2.drawContours(filled, outline, -1, 1, thickness=cv2.FILLED)
             owner[y0:y1 + 1, x0:x1 + 1][filled > 0] = len(found)
-            cut = x - 1 <= 0 or y - 1 <= 0 or x + w >= width - 1 or y + h >= height - 1
+            cut = any(edge and touches for edge, touches in
+                      zip(border, (x - 1 <= 0, y - 1 <= 0, x + w >= width - 1, y + h >= height - 1)))
             box = (x0 - 0.5, y0 - 0.5, x1 + 0.5, y1 + 0.5)  # grown back by the eroded pixel
             found.append(Detection2D(box, min(fill, 1.0) * (cfg.border_penalty if cut else 1.0), "drawer"))
         return found, owner
@@ -265,6 +291,10 @@ def _shifted(image: np.ndarray, offsets, axis: int) -> list[np.ndarray]:
     size = image.shape[axis]
     return [padded[:, reach + o:reach + o + size] if axis == 1 else padded[reach + o:reach + o + size] for o in offsets]
 
+
+_WINDOW_MARGIN = 12
+"""Pixels a plane's window reaches beyond the pixels near the plane: more than the 15-pixel line
+medians (7 each side) and the handles' surroundings (``ring_pixels``) look at."""
 
 _MEDIAN_SIGMA = {5: 0.54, 15: 0.4}
 """About how much of Gaussian noise's sigma the 5- and 15-pixel line medians leave."""
