@@ -48,11 +48,34 @@ rendered drawers 0.25-0.3 m open, looks at 55 degrees or flatter often saw nothi
 lying low behind the front (benchmarks/inspection_views.py measures it)."""
 
 
+AGREEMENT = 0.1
+"""Metres within which two looks' sightings count as the same object."""
+
+
+def agreeing_sightings(looks: list[list[tuple[np.ndarray, float]]], radius: float = AGREEMENT
+                       ) -> tuple[list[np.ndarray], float]:
+    """The largest set of looks that saw one object: for the sighting (position, score) that the most
+    looks have a sighting within ``radius`` of (ties: the better score), each of those looks' nearest
+    sighting, and the best score among them. A false detection elsewhere does not join the vote."""
+    best: tuple[int, float, list[np.ndarray]] = (0, 0.0, [])
+    for anchor, _ in (sighting for look in looks for sighting in look):
+        agreeing, score = [], 0.0
+        for look in looks:
+            near = [(np.linalg.norm(p - anchor), p, s) for p, s in look if np.linalg.norm(p - anchor) <= radius]
+            if near:
+                _, position, look_score = min(near, key=lambda n: n[0])
+                agreeing.append(position)
+                score = max(score, look_score)
+        if (len(agreeing), score) > best[:2]:
+            best = (len(agreeing), score, agreeing)
+    return best[2], best[1]
+
+
 class InspectDrawer(Skill):
-    """Holds the hand camera over the open drawer (pitched steeply down) and runs the
-    zero-shot detector for the query, from up to three views: the majority decides (two that
-    agree end it early), so one missed or false detection does not decide the search. Writes a
-    :class:`Finding` (or None)."""
+    """Holds the hand camera over the open drawer (pitched steeply down) and runs the zero-shot
+    detector for the query, from up to three views: the majority decides, and its looks must have
+    seen the object in the same place (``agreeing_sightings``), so one missed or false detection does
+    not decide the search; two looks that agree end it early. Writes a :class:`Finding` (or None)."""
 
     def __init__(self, name: str = "inspect drawer", *, threshold: float = 0.5,
                  views: tuple[tuple[float, float], ...] = INSPECTION_VIEWS,
@@ -69,31 +92,29 @@ class InspectDrawer(Skill):
         handle = drawer.handle_position + opening * drawer.axis
         detector = yield Compute(self.resources.perception.get, ("zero_shot",))
         needed = len(self.views) // 2 + 1
-        sightings: list[np.ndarray] = []
-        best_score, looks = 0.0, 0
+        looks: list[list[tuple[np.ndarray, float]]] = []
+        agreeing: list[np.ndarray] = []
+        score = 0.0
         for pitch, distance in self.views:
-            if len(sightings) >= needed or looks - len(sightings) >= needed:
+            if len(agreeing) >= needed or len(agreeing) + len(self.views) - len(looks) < needed:
                 break
-            looks += 1
             yield self.robot.move_hand([inspection_pose(handle, drawer.axis, opening, pitch_deg=pitch,
                                                         view_distance=distance)])
             capture = self.robot.capture_hand()
             detections = yield Compute(detector.detect, (capture.color, [query]), {"threshold": self.threshold})
             self._log(capture, detections)
-            seen = [(d, object_position(capture, d.box)) for d in detections]
-            seen = [(d, p) for d, p in seen if p is not None]
-            if seen:
-                detection, position = seen[0]
-                sightings.append(position)
-                best_score = max(best_score, detection.score)
-        if len(sightings) < needed:
-            self.feedback_message = f"no '{query}' in this drawer ({len(sightings)} of {looks} looks saw one)"
+            positions = [(object_position(capture, d.box), d.score) for d in detections]
+            looks.append([(p, s) for p, s in positions if p is not None])
+            agreeing, score = agreeing_sightings(looks)
+        if len(agreeing) < needed:
+            self.feedback_message = (f"no '{query}' in this drawer (at most {len(agreeing)} of {len(looks)} "
+                                     f"looks saw one in the same place)")
             return
-        seen_at = np.median(np.stack(sightings), axis=0)
+        seen_at = np.median(np.stack(agreeing), axis=0)
         position = seen_at - opening * drawer.axis  # where it rests once the drawer is shut
-        self.write("finding", Finding(query, drawer.handle_position.copy(), position, seen_at, best_score))
+        self.write("finding", Finding(query, drawer.handle_position.copy(), position, seen_at, score))
         self.recorder.points("world/finding", seen_at[None], colors=[255, 220, 0], radii=0.03)
-        self.feedback_message = f"saw '{query}' in {len(sightings)} of {looks} looks (score {best_score:.2f})"
+        self.feedback_message = f"saw '{query}' in the same place in {len(agreeing)} of {len(looks)} looks (score {score:.2f})"
 
     def _log(self, capture, detections) -> None:
         self.recorder.camera("world/hand_camera", capture.intrinsics, capture.camera_pose)

@@ -126,6 +126,38 @@ def test_the_majority_of_up_to_three_looks_decides(drawer, looks, found, capture
     assert 3 - len(robot.captures) == captures  # stops as soon as two looks agree
 
 
+class SeesBoxes:
+    """A zero-shot detector that returns, on each look, the listed boxes (in order of the looks)."""
+
+    def __init__(self, boxes_per_look):
+        self.boxes_per_look, self.count = boxes_per_look, 0
+
+    def detect(self, image, queries, *, threshold=None):
+        boxes = self.boxes_per_look[self.count]
+        self.count += 1
+        return [ZeroShotDetection(box, 0.8, queries[0]) for box in boxes]
+
+
+CENTRE, CORNER = (70.0, 50.0, 90.0, 70.0), (0.0, 0.0, 20.0, 20.0)  # the corner is ~0.2 m from the centre
+
+
+@pytest.mark.parametrize("boxes_per_look, found", [
+    ([[CORNER], [CENTRE], [CENTRE]], True),  # a false detection elsewhere is outvoted
+    ([[CORNER], [CENTRE], []], False),  # two looks that saw things in different places do not agree
+    ([[CORNER, CENTRE], [CENTRE]], True),  # any detection of a look may be the one that agrees
+])
+def test_the_looks_must_agree_on_where_the_object_is(drawer, boxes_per_look, found):
+    board.set(keys.QUERY, "scissors")
+    board.set(keys.OPENING, 0.3)
+    robot = FakeRobot(captures=[capture_looking_down(np.array([1.9, 1.0, 0.5]))] * 3)
+    leaf = InspectDrawer()
+    assert tick_until_done(leaf, resources_for(robot, zero_shot=SeesBoxes(boxes_per_look))) == Status.SUCCESS
+    finding = board.get(keys.FINDING)
+    assert (finding is not None) == found, leaf.feedback_message
+    if found:
+        np.testing.assert_allclose(finding.seen_at, [1.9, 1.0, 0.5], atol=0.01, err_msg="where the agreeing looks saw it")
+
+
 def test_an_empty_drawer_is_not_the_one(drawer):
     board.set(keys.FINDING, None)
     leaf = ObjectInThisDrawer()
