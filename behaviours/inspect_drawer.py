@@ -80,15 +80,18 @@ class InspectDrawer(Skill):
     def __init__(self, name: str = "inspect drawer", *, threshold: float = 0.5,
                  views: tuple[tuple[float, float], ...] = INSPECTION_VIEWS,
                  query_key: str = keys.QUERY, drawer_key: str = keys.DRAWER,
-                 opening_key: str = keys.OPENING, finding_key: str = keys.FINDING):
-        super().__init__(name, reads={"query": query_key, "drawer": drawer_key, "opening": opening_key},
-                         writes={"finding": finding_key})
+                 opening_key: str = keys.OPENING, finding_key: str = keys.FINDING,
+                 inspected_key: str = keys.INSPECTED):
+        super().__init__(name, reads={"query": query_key, "drawer": drawer_key, "opening": opening_key,
+                                      "inspected": inspected_key},
+                         writes={"finding": finding_key, "inspected": inspected_key})
         self.threshold, self.views = threshold, views
 
     def steps(self):
         query, drawer = self.require("query"), self.require("drawer")
         opening = float(self.require("opening"))
         self.write("finding", None)
+        self.write("inspected", int(self.read("inspected", 0) or 0) + 1)
         handle = drawer.handle_position + opening * drawer.axis
         detector = yield Compute(self.resources.perception.get, ("zero_shot",))
         needed = len(self.views) // 2 + 1
@@ -147,25 +150,33 @@ class ObjectInThisDrawer(py_trees.behaviour.Behaviour):
 
 
 class ReportNotFound(py_trees.behaviour.Behaviour):
-    """Always FAILURE, saying that no drawer held the object and what happened at each cabinet."""
+    """Always FAILURE, saying that no drawer held the object, how many drawers could be looked into
+    and what happened at each cabinet."""
 
     def __init__(self, name: str = "report not found", *, drawers_key: str = keys.DRAWERS,
-                 log_key: str = keys.SEARCH_LOG):
+                 inspected_key: str = keys.INSPECTED, log_key: str = keys.SEARCH_LOG):
         super().__init__(name=name)
-        self.drawers_key, self.log_key = drawers_key, log_key
+        self.keys = {"drawers": drawers_key, "inspected": inspected_key, "log": log_key}
         self.board = self.attach_blackboard_client(name=name)
-        self.board.register_key(key=drawers_key, access=Access.READ)
-        self.board.register_key(key=log_key, access=Access.READ)
+        for key in self.keys.values():
+            self.board.register_key(key=key, access=Access.READ)
+
+    def _read(self, name: str, default):
+        key = self.keys[name]
+        value = self.board.get(key) if self.board.exists(key) else None
+        return default if value is None else value
 
     def update(self) -> Status:
-        drawers = self.board.get(self.drawers_key) if self.board.exists(self.drawers_key) else []
-        log = self.board.get(self.log_key) if self.board.exists(self.log_key) else []
+        drawers, inspected, log = self._read("drawers", []), int(self._read("inspected", 0)), self._read("log", [])
         cabinets = "; ".join(f"cabinet {i}: {note}" for i, note in enumerate(log))
         if not drawers:
             self.feedback_message = f"no drawer was detected on any cabinet ({cabinets})"
         else:
-            self.feedback_message = (f"the object is in none of the {len(drawers)} drawer(s) tried "
-                                     f"({cabinets})")
+            unopened = len(drawers) - inspected
+            self.feedback_message = (
+                f"the object is in none of the {inspected} drawer(s) looked into"
+                + (f"; {unopened} of the {len(drawers)} found could not be opened or reached" if unopened else "")
+                + f" ({cabinets})")
         return Status.FAILURE
 
 

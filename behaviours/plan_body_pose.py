@@ -7,7 +7,7 @@ from scipy.spatial import cKDTree
 
 from behaviours import keys
 from behaviours.fetch_plan import FetchPlan
-from behaviours.skill import Compute, Skill
+from behaviours.skill import Compute, Skill, SkillFailure
 from perception.body_planning import (
     GRASP_PER_RING,
     GRASP_RADII,
@@ -17,14 +17,17 @@ from perception.body_planning import (
 from perception.joint_optimisation import (
     JointWeights,
     joint_scores,
+    pair_checks,
     rule_out_blocked_hand_paths,
 )
 from perception.path_planning import OccupancyGrid, stances_reachable
+from robot.interface import SPOT
 
 
 def _plan(target, grasps, scan, weights: JointWeights, radii, per_ring):
     """Body candidates (obstacles = the scan without the object) the body can walk into, unless it
-    can walk into none of them, and the joint-score plan, its best pairs' hand paths checked."""
+    can walk into none of them, the joint-score plan, its best pairs' hand paths checked, and why no
+    pair is feasible (None when some are)."""
     obstacles = ObstacleMap.from_scan(scan.points, exclude=target.point_indices)
     candidates = plan_body_poses(target.points, obstacles, radii=radii, per_ring=per_ring,
                                  weights=weights)
@@ -36,7 +39,14 @@ def _plan(target, grasps, scan, weights: JointWeights, radii, per_ring):
                           np.array([c.score for c in candidates]), target.centroid, weights)
     scores = rule_out_blocked_hand_paths(scores, body_poses, grasps.poses,
                                          [obstacles.sight_tree, cKDTree(target.points)])
-    return candidates, FetchPlan(scores, body_poses, grasps.poses, grasps.widths)
+    why_none = None
+    if not np.isfinite(scores).any():
+        checks = pair_checks(grasps.approaches, grasps.translations, body_poses, target.centroid)
+        passing = int(checks.feasible.sum())
+        why_none = (f"no body pose + grasp pair is feasible ({len(body_poses)} body poses x {len(grasps.scores)} "
+                    f"grasps): {checks.describe(SPOT.arm_reach)}"
+                    + (f"; the hand paths of the {passing} pairs that pass those meet the scan" if passing else ""))
+    return candidates, FetchPlan(scores, body_poses, grasps.poses, grasps.widths), why_none
 
 
 class PlanBodyPose(Skill):
@@ -55,11 +65,13 @@ class PlanBodyPose(Skill):
 
     def steps(self):
         target, grasps = self.require("target"), self.require("grasps")
-        candidates, plan = yield Compute(_plan, (target, grasps, self.require("scan"),
-                                                 self.weights, self.radii, self.per_ring))
+        candidates, plan, why_none = yield Compute(_plan, (target, grasps, self.require("scan"),
+                                                           self.weights, self.radii, self.per_ring))
         self.write("candidates", candidates)
         self.write("plan", plan)
         self.recorder.poses("world/body_candidates", plan.body_poses,
                             scores=np.array([c.score for c in candidates]), length=0.3)
+        if why_none is not None:
+            raise SkillFailure(why_none)
         self.feedback_message = (f"{len(candidates)} body poses, {plan.remaining()} feasible "
                                  f"body+grasp pairs")

@@ -104,4 +104,4 @@ def build_search_tree(config: SearchConfig = SearchConfig()) -> py_trees.behavio
 def search_blackboard(query: str, scan_folder) -> dict[str, object]:
     """The blackboard values the search tree needs before its first tick."""
     return {keys.QUERY: query, keys.SCAN_FOLDER: scan_folder, keys.DRAWERS: [],
-            keys.SEARCH_LOG: [], keys.OPENING: 0.0}
+            keys.SEARCH_LOG: [], keys.OPENING: 0.0, keys.INSPECTED: 0}

@@ -59,6 +59,58 @@ def approach_alignment(body_poses: np.ndarray, target: np.ndarray, grasp_approac
     return unit(robot_to_target) @ unit(grasp_approach).T
 
 
+class PairChecks(NamedTuple):
+    """Why (body pose, grasp) pairs can or cannot be executed: each (B, K) except ``from_above`` (K,)."""
+
+    distance: np.ndarray  # metres from the body's shoulder to the grasp or its approach start, the farther
+    in_reach: np.ndarray
+    from_front: np.ndarray  # the grasp does not approach from behind the robot
+    from_above: np.ndarray  # the approach does not point up more than allowed
+    alignment: np.ndarray  # cos(robot->target, approach)
+
+    @property
+    def feasible(self) -> np.ndarray:
+        return self.in_reach & self.from_front & self.from_above[None, :]
+
+    def describe(self, reach: float) -> str:
+        """Which checks ruled the pairs out, e.g. for a planner that found none feasible."""
+        pairs = self.in_reach.size
+        return (f"{int(self.in_reach.sum())} of {pairs} pairs in the arm's reach (nearest grasp "
+                f"{float(self.distance.min()):.2f} m from the shoulder, reach {reach:.2f} m), "
+                f"{int(self.from_front.sum())} not approaching from behind, "
+                f"{int(self.from_above.sum())} of {len(self.from_above)} grasps not approaching from below")
+
+
+def pair_checks(
+    grasp_approach: np.ndarray,
+    grasp_positions: np.ndarray,
+    body_poses: np.ndarray,
+    target: np.ndarray,
+    *,
+    reach: float = SPOT.arm_reach,
+    shoulder: tuple[float, float, float] = SPOT.shoulder,
+    behind_tolerance: float = 0.1,
+    max_upward: float = 0.3,
+    approach_distance: float = APPROACH_DISTANCE,
+) -> PairChecks:
+    """The feasibility checks of :func:`joint_scores` for every (body pose, grasp) pair."""
+    grasp_approach = _array(grasp_approach, "grasp_approach", (None, 3))
+    grasp_positions = _array(grasp_positions, "grasp_positions", (len(grasp_approach), 3))
+    body_poses = _array(body_poses, "body_poses", (None, 4, 4))
+    target = _array(target, "target", (3,))
+    if np.any(np.linalg.norm(grasp_approach, axis=1) == 0):
+        raise ValueError("grasp_approach must hold non-zero direction vectors")
+    if reach <= 0:
+        raise ValueError(f"reach must be positive, got {reach}")
+    alignment = approach_alignment(body_poses, target, grasp_approach)
+    shoulders = body_poses[:, :3, :3] @ np.asarray(shoulder, dtype=float) + body_poses[:, :3, 3]
+    starts = grasp_positions - approach_distance * unit(grasp_approach)
+    distance = np.maximum(np.linalg.norm(shoulders[:, None, :] - grasp_positions[None, :, :], axis=2),
+                          np.linalg.norm(shoulders[:, None, :] - starts[None, :, :], axis=2))
+    upward = grasp_approach[:, 2] / np.linalg.norm(grasp_approach, axis=1)
+    return PairChecks(distance, distance <= reach, alignment >= -behind_tolerance, upward <= max_upward, alignment)
+
+
 def joint_scores(
     grasp_scores: np.ndarray,
     grasp_approach: np.ndarray,
@@ -67,46 +119,28 @@ def joint_scores(
     body_scores: np.ndarray,
     target: np.ndarray,
     weights: JointWeights = JointWeights(),
-    *,
-    reach: float = SPOT.arm_reach,
-    shoulder: tuple[float, float, float] = SPOT.shoulder,
-    behind_tolerance: float = 0.1,
-    max_upward: float = 0.3,
-    approach_distance: float = APPROACH_DISTANCE,
+    **limits,
 ) -> np.ndarray:
     """(B, K) joint scores of every body pose with every grasp; infeasible pairs are -inf.
 
-    A pair is infeasible when the grasp position, or the start of its straight approach
-    ``approach_distance`` back along the approach, is farther than ``reach`` from that body's shoulder
-    (``shoulder`` in the body frame), when the grasp approaches from behind the robot:
-    cos(robot->target, approach) < -``behind_tolerance``, or from below: the approach's upward
-    component exceeds ``max_upward`` (the arm reaches down or across, never up from the floor).
+    A pair is infeasible (:func:`pair_checks`, whose keyword ``limits`` this takes) when the grasp
+    position, or the start of its straight approach ``approach_distance`` back along the approach, is
+    farther than ``reach`` from that body's shoulder (``shoulder`` in the body frame), when the grasp
+    approaches from behind the robot: cos(robot->target, approach) < -``behind_tolerance``, or from
+    below: the approach's upward component exceeds ``max_upward`` (the arm reaches down or across,
+    never up from the floor).
     """
     grasp_scores = _array(grasp_scores, "grasp_scores", (None,))
-    count = len(grasp_scores)
-    grasp_approach = _array(grasp_approach, "grasp_approach", (count, 3))
-    grasp_positions = _array(grasp_positions, "grasp_positions", (count, 3))
+    grasp_approach = _array(grasp_approach, "grasp_approach", (len(grasp_scores), 3))
     body_poses = _array(body_poses, "body_poses", (None, 4, 4))
     body_scores = _array(body_scores, "body_scores", (len(body_poses),))
-    target = _array(target, "target", (3,))
-    if np.any(np.linalg.norm(grasp_approach, axis=1) == 0):
-        raise ValueError("grasp_approach must hold non-zero direction vectors")
-    if reach <= 0:
-        raise ValueError(f"reach must be positive, got {reach}")
-
-    alignment = approach_alignment(body_poses, target, grasp_approach)
+    checks = pair_checks(grasp_approach, grasp_positions, body_poses, target, **limits)
     scores = (
         grasp_scores[None, :]
         + weights.lambda_body * body_scores[:, None]
-        + weights.lambda_align * np.tanh(weights.temperature * alignment)
+        + weights.lambda_align * np.tanh(weights.temperature * checks.alignment)
     )
-    shoulders = body_poses[:, :3, :3] @ np.asarray(shoulder, dtype=float) + body_poses[:, :3, 3]
-    starts = grasp_positions - approach_distance * unit(grasp_approach)
-    distance = np.maximum(np.linalg.norm(shoulders[:, None, :] - grasp_positions[None, :, :], axis=2),
-                          np.linalg.norm(shoulders[:, None, :] - starts[None, :, :], axis=2))
-    upward = grasp_approach[:, 2] / np.linalg.norm(grasp_approach, axis=1)
-    feasible = (distance <= reach) & (alignment >= -behind_tolerance) & (upward <= max_upward)[None, :]
-    return np.where(feasible, scores, -np.inf)
+    return np.where(checks.feasible, scores, -np.inf)
 
 
 def _excluded_mask(exclude, shape: tuple[int, int]) -> np.ndarray:

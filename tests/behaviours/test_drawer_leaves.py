@@ -165,9 +165,14 @@ def test_an_empty_drawer_is_not_the_one(drawer):
     assert not board.exists(keys.FOUND)
 
 
-@pytest.mark.parametrize("drawers, message", [([], "no drawer was detected"), ([1, 2], "none of the 2 drawer")])
-def test_not_found_says_why(drawers, message):
+@pytest.mark.parametrize("drawers, inspected, message", [
+    ([], 0, "no drawer was detected"),
+    ([1, 2], 2, "none of the 2 drawer(s) looked into ("),
+    ([1, 2, 3], 1, "none of the 1 drawer(s) looked into; 2 of the 3 found could not be opened or reached"),
+])
+def test_not_found_says_why(drawers, inspected, message):
     board.set(keys.DRAWERS, drawers)
+    board.set(keys.INSPECTED, inspected)
     board.set(keys.SEARCH_LOG, ["no detectable drawer on this cabinet"])
     leaf = ReportNotFound()
     assert tick_until_done(leaf, resources_for(FakeRobot())) == Status.FAILURE

@@ -123,6 +123,18 @@ def test_plan_body_pose_ranks_pairs_with_the_joint_optimisation(room):
     assert choice.body_pose[1, 3] < room_scene.centroid[1]
 
 
+def test_plan_body_pose_fails_saying_why_when_no_pair_is_feasible(room):
+    room_scene, scan = room
+    board.set(keys.TARGET, target_of(room_scene, scan))
+    flipped = top_down_grasps(room_scene.centroid).poses.copy()
+    flipped[:, :3, :3] = frame_from_x_axis([0.0, 0.0, 1.0], up=[1.0, 0.0, 0.0])  # both approach upwards
+    board.set(keys.GRASPS, Grasps.from_poses(flipped, scores=np.array([0.9, 0.6]), widths=np.array([0.1, 0.1])))
+    leaf = PlanBodyPose()
+    assert tick_until_done(leaf, resources_for(FakeRobot())) == Status.FAILURE
+    assert "no body pose + grasp pair is feasible" in leaf.feedback_message
+    assert "0 of 2 grasps not approaching from below" in leaf.feedback_message
+
+
 def test_navigate_walks_a_planned_path_ending_at_the_goal(room):
     room_scene, scan = room
     board.set(keys.OBSTACLES, ObstacleMap.from_scan(scan.points))

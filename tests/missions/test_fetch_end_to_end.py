@@ -10,6 +10,9 @@ from missions.cli import main
 from missions.runner import RunOptions, run_mission
 from missions.simulation import simulated_site
 from perception.text_encoder import MiniLMEncoder
+from robot.sim.prescan import write_prescan
+from robot.sim.rooms import generate_room
+from robot.sim.spot import SimSpot
 from robot.sim.world_model import Difficulty
 from tests.recordings import Recording
 
@@ -91,6 +94,25 @@ def test_an_estop_halts_the_mission_and_stops_the_robot(workdir, encoder):
     assert not result.success and result.failed_leaf == "safety guard"
     assert "e-stop" in result.reason
     assert site.robot.state().estopped
+
+
+def test_an_object_out_of_reach_fails_in_planning_with_the_robot_where_it_started(encoder, tmp_path):
+    world = generate_room(21, object_difficulty=EASY, placement=EASY)
+    target = world.bodies[world.target]
+    high = target.pose.copy()
+    high[2, 3] = 2.2  # on top of a wardrobe, say: far above what the arm can reach
+    world.move(world.target, high)
+    folder = write_prescan(world, tmp_path / "scan", seed=21, encoder=encoder)
+    robot = SimSpot(world, seed=21)
+    start = robot.true_body_pose()
+
+    result = run_mission("fetch", target.label, robot, folder,
+                         RunOptions(logs_dir=tmp_path, perception={"text_encoder": lambda: encoder}))
+
+    assert not result.success and result.failed_leaf in ("plan body pose", "choose body pose and grasp")
+    assert "0 of" in result.reason and "in the arm's reach" in result.reason, result.reason
+    np.testing.assert_allclose(robot.true_body_pose(), start, atol=1e-9, err_msg="it never walked")
+    assert Recording(result.recording).column("/tree", "tick") == list(range(result.ticks))
 
 
 def test_the_command_line_refuses_an_empty_query(capsys):

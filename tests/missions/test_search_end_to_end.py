@@ -1,6 +1,8 @@
 """Search, end to end on the simulator: the object is found in its drawer, the drawers are left
 closed, every tick is recorded, and the bad cases end with a clear reason."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -28,6 +30,10 @@ def search(site, query, workdir, encoder, seed):
         logs_dir=workdir / "logs", seed=seed, run_name=f"search-seed{seed}",
         perception={"text_encoder": lambda: encoder,
                     "zero_shot": lambda: SimulatedZeroShotDetector(site.robot, seed=seed)}))
+
+
+def drawers_of(world):
+    return [world.bodies[truth.name] for truth in drawer_ground_truth(world)]
 
 
 def openings(world):
@@ -68,3 +74,31 @@ def test_a_scan_without_cabinets_fails_in_localize_cabinets(workdir, encoder):
 
     assert not result.success and result.failed_leaf == "localize cabinets"
     assert "no cabinet in the scan" in result.reason
+
+
+def test_a_drawer_that_will_not_open_is_passed_over_and_named_in_the_result(workdir, encoder):
+    site = simulated_site(4, search=True, scans_dir=workdir / "scans", text_encoder=encoder)
+    target_drawer = site.world.bodies[site.world.bodies[site.world.target].parent]
+    target_drawer.joint.travel = 0.0  # locked
+
+    result = search(site, site.world.bodies[site.world.target].label, workdir, encoder, 4)
+
+    assert not result.success and result.failed_leaf == "report not found"
+    assert "none of the 1 drawer(s) looked into; 1 of the 2 found could not be opened" in result.reason
+    assert any("did not open" in failure.reason for failure in result.failures)
+    assert max(openings(site.world)) < 0.02, "the drawer it opened is closed again"
+    assert Recording(result.recording).column("/tree", "tick") == list(range(result.ticks))
+
+
+def test_a_cabinet_with_no_detectable_drawer_is_reported(workdir, encoder):
+    site = simulated_site(4, search=True, scans_dir=workdir / "scans", text_encoder=encoder)
+    for drawer in drawers_of(site.world):  # handles taken off since the scan: bare fronts look like panels
+        site.world.bodies[drawer.name] = dataclasses.replace(
+            drawer, parts=[part for part in drawer.parts if not part.name.startswith("handle")])
+    site.world.version += 1
+
+    result = search(site, site.world.bodies[site.world.target].label, workdir, encoder, 4)
+
+    assert not result.success and result.failed_leaf == "report not found"
+    assert "no drawer was detected on any cabinet (cabinet 0: no detectable drawer on this cabinet)" in result.reason
+    assert not site.robot.state().holding
