@@ -105,7 +105,7 @@ class InspectDrawer(Skill):
                                                         view_distance=distance)])
             capture = self.robot.capture_hand()
             detections = yield Compute(detector.detect, (capture.color, [query]), {"threshold": self.threshold})
-            self._log(capture, detections)
+            self._log(capture, detections, len(looks))
             positions = [(object_position(capture, d.box), d.score) for d in detections]
             looks.append([(p, s) for p, s in positions if p is not None])
             agreeing, score = agreeing_sightings(looks)
@@ -119,7 +119,9 @@ class InspectDrawer(Skill):
         self.recorder.points("world/finding", seen_at[None], colors=[255, 220, 0], radii=0.03)
         self.feedback_message = f"saw '{query}' in the same place in {len(agreeing)} of {len(looks)} looks (score {score:.2f})"
 
-    def _log(self, capture, detections) -> None:
+    def _log(self, capture, detections, look: int) -> None:
+        seen = ", ".join(f"{d.query} {d.score:.2f}" for d in detections) or "nothing"
+        self.recorder.text("search/inspection", f"look {look + 1} into the drawer: {seen}")
         self.recorder.camera("world/hand_camera", capture.intrinsics, capture.camera_pose)
         self.recorder.image("world/hand_camera/color", capture.color)
         self.recorder.depth("world/hand_camera/depth", capture.depth)

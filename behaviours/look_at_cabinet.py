@@ -7,8 +7,8 @@ import numpy as np
 from behaviours import keys
 from behaviours.skill import Compute, Skill
 from perception.body_planning import BODY_MARGIN, NoBodyPoseError, ObstacleMap, plan_body_poses
+from behaviours.drawer_views import detect_view, log_drawers, log_view
 from perception.drawers import fuse_detections
-from perception.drawers.view import DrawerView, drawers_in_view
 from perception.viewpoints import hand_look_at, plan_viewpoints
 
 VIEW_RADII = (1.75, 2.0, 2.25)  # the reference code's rings for drawer views
@@ -49,26 +49,6 @@ class PlanViewpoints(Skill):
         self.feedback_message = f"{len(views)} viewpoint(s)"
 
 
-def _detect(detector, capture, seed: int) -> DrawerView:
-    return drawers_in_view(capture, detector.detect(capture), seed=seed)
-
-
-def log_view(recorder, path: str, capture, view: DrawerView) -> None:
-    """The capture with drawer and handle boxes, and the matched pairs, for the viewer."""
-    recorder.camera(path, capture.intrinsics, capture.camera_pose)
-    recorder.image(f"{path}/color", capture.color)
-    recorder.depth(f"{path}/depth", capture.depth)
-    for kind in ("drawer", "handle"):
-        found = [d for d in view.detections if d.name == kind]
-        if found:
-            recorder.boxes2d(f"{path}/color/{kind}s", np.array([d.box for d in found]),
-                             labels=[f"{kind} {d.confidence:.2f}" for d in found])
-    if view.estimates:
-        recorder.arrows(f"world/drawers/{path.rsplit('/', 1)[-1]}",
-                        np.array([e.handle_position for e in view.estimates]),
-                        np.array([0.2 * e.axis for e in view.estimates]))
-
-
 class DetectDrawers(Skill):
     """Points the hand camera at the cabinet, captures, detects drawers and handles, matches them
     (Hungarian on IoA) and adds each matched drawer's 3D estimate to the sightings."""
@@ -85,7 +65,7 @@ class DetectDrawers(Skill):
         yield self.robot.move_hand([hand])
         capture = self.robot.capture_hand()
         detector = yield Compute(self.resources.perception.get, ("drawer_detector",))
-        view = yield Compute(_detect, (detector, capture, self.views))
+        view = yield Compute(detect_view, (detector, capture, self.views))
         self.views += 1
         self.write("sightings", list(self.read("sightings", [])) + list(view.estimates))
         log_view(self.recorder, "world/hand_camera", capture, view)
@@ -108,15 +88,12 @@ class FuseDrawers(Skill):
 
     def steps(self):
         sightings = self.read("sightings", [])
-        fused = fuse_detections(sightings, eps=self.eps)
+        fused = yield Compute(fuse_detections, (sightings,), {"eps": self.eps})
         drawers = list(self.read("drawers", [])) + fused
         self.write("drawers", drawers)
         note = (f"{len(fused)} drawer(s) from {len(sightings)} sighting(s)" if fused
                 else "no detectable drawer on this cabinet")
         self.write("log", list(self.read("log", [])) + [note])
-        if fused:
-            self.recorder.arrows("world/drawers/fused", np.array([d.handle_position for d in fused]),
-                                 np.array([0.3 * d.axis for d in fused]),
-                                 labels=[f"drawer {len(drawers) - len(fused) + i}" for i in range(len(fused))])
+        log_drawers(self.recorder, "world/drawers/fused", fused,
+                    labels=[f"drawer {len(drawers) - len(fused) + i}" for i in range(len(fused))])
         self.feedback_message = note
-        yield from ()

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from behaviours import keys
+from behaviours.drawer_views import detect_view, log_drawers, log_view
 from behaviours.skill import CommandFailed, Compute, Skill, SkillFailure
 from perception.drawers.axis import DrawerEstimate, RefinementRejected, refine
-from perception.drawers.view import drawers_in_view
 from perception.geometry import frame_from_x_axis, make_pose, unit
 from perception.viewpoints import hand_look_at
 from robot.interface import SPOT, ImpedanceCommand
@@ -20,6 +20,7 @@ PUSH_STIFFNESS = (300.0, 0.0, 0.0, 60.0, 30.0, 30.0)
 DAMPING = (2.5, 2.5, 2.5, 1.0, 1.0, 1.0)
 PULL_DURATION = 6.0
 MIN_OPENING = 0.08  # a pull that moved the drawer less than this did not open it
+OPENING_PLOT = "plots/drawer_opening"  # how far the drawer being searched is open (m), over time
 
 
 def horizontal(axis: np.ndarray) -> np.ndarray:
@@ -73,7 +74,8 @@ class RefineAxis(Skill):
             look = hand_look_at(body, drawer.handle_position, hand_height=height, extension=0.35)
             yield self.robot.move_hand([look])
             capture = self.robot.capture_hand()
-            view = yield Compute(drawers_in_view, (capture, detector.detect(capture)), {"seed": index})
+            view = yield Compute(detect_view, (detector, capture, index))
+            log_view(self.recorder, "world/hand_camera", capture, view)
             self._add_new_drawers(view.estimates)
             if not view.estimates:
                 notes.append(f"view {index}: no drawer with a handle")
@@ -85,7 +87,7 @@ class RefineAxis(Skill):
             except RefinementRejected as rejected:
                 notes.append(f"view {index}: rejected ({rejected})")
         self.write("drawer", drawer)
-        self.recorder.arrows("world/drawers/refined", drawer.handle_position[None], 0.3 * drawer.axis[None])
+        log_drawers(self.recorder, "world/drawers/refined", [drawer])
         self.feedback_message = "; ".join(notes)
 
     def _add_new_drawers(self, estimates, separation: float = 0.15) -> None:
@@ -128,6 +130,7 @@ class ImpedancePull(Skill):
             stalled = f" ({failure.reason})"
         opening = float((self.robot.state().hand_pose[:3, 3] - start) @ drawer.axis)
         self.write("opening", max(opening, 0.0))
+        self.recorder.scalar(OPENING_PLOT, max(opening, 0.0))
         yield self.robot.set_gripper(0.1)
         back = self.robot.state().hand_pose @ make_pose(translation=(-APPROACH, 0.0, 0.0))
         yield self.robot.move_hand([back])
@@ -159,4 +162,5 @@ class CloseDrawer(Skill):
         yield self.robot.impedance(push)
         yield self.robot.stow_arm()
         self.write("opening", 0.0)
+        self.recorder.scalar(OPENING_PLOT, 0.0)
         self.feedback_message = f"pushed closed ({opening:.2f} m)"

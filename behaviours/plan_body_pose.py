@@ -24,6 +24,11 @@ from perception.path_planning import OccupancyGrid, stances_reachable
 from robot.interface import SPOT
 
 
+PLANNING_REACH = SPOT.arm_reach - 0.04
+"""Reach (m) the plan allows the arm: the body stops a few centimetres from its goal, and a grasp
+planned at the very end of the reach is then out of it."""
+
+
 def _plan(target, grasps, scan, weights: JointWeights, radii, per_ring):
     """Body candidates (obstacles = the scan without the object) the body can walk into, unless it
     can walk into none of them, the joint-score plan, its best pairs' hand paths checked, and why no
@@ -36,15 +41,17 @@ def _plan(target, grasps, scan, weights: JointWeights, radii, per_ring):
         candidates = [c for c, ok in zip(candidates, reachable) if ok]
     body_poses = np.stack([c.pose for c in candidates])
     scores = joint_scores(grasps.scores, grasps.approaches, grasps.translations, body_poses,
-                          np.array([c.score for c in candidates]), target.centroid, weights)
+                          np.array([c.score for c in candidates]), target.centroid, weights,
+                          reach=PLANNING_REACH)
     scores = rule_out_blocked_hand_paths(scores, body_poses, grasps.poses,
                                          [obstacles.sight_tree, cKDTree(target.points)])
     why_none = None
     if not np.isfinite(scores).any():
-        checks = pair_checks(grasps.approaches, grasps.translations, body_poses, target.centroid)
+        checks = pair_checks(grasps.approaches, grasps.translations, body_poses, target.centroid,
+                             reach=PLANNING_REACH)
         passing = int(checks.feasible.sum())
         why_none = (f"no body pose + grasp pair is feasible ({len(body_poses)} body poses x {len(grasps.scores)} "
-                    f"grasps): {checks.describe(SPOT.arm_reach)}"
+                    f"grasps): {checks.describe(PLANNING_REACH)}"
                     + (f"; the hand paths of the {passing} pairs that pass those meet the scan" if passing else ""))
     return candidates, FetchPlan(scores, body_poses, grasps.poses, grasps.widths), why_none
 

@@ -449,6 +449,12 @@ class _Converter:
         return [(path, (boxes2d,), False)]
 
     @staticmethod
+    def lines(path: str, strips: list[np.ndarray], labels: list[str] | None,
+              colors: np.ndarray | None) -> list[Record]:
+        kind = rr.LineStrips3D if strips[0].shape[1] == 3 else rr.LineStrips2D
+        return [(path, (kind(strips, labels=labels, colors=_rgb(colors)),), False)]
+
+    @staticmethod
     def text(path: str, message: str, level: str) -> list[Record]:
         return [(path, (rr.TextLog(message, level=level),), False)]
 
@@ -719,6 +725,21 @@ class RerunRecorder:
         count = len(boxes)
         self._submit(self._converter.boxes2d,
                      (_path(path), boxes, _labels(labels, count), _colors(colors, count)))
+
+    def lines(self, path: str, strips: Sequence[np.ndarray], labels: Sequence[str] | None = None,
+              colors: np.ndarray | None = None) -> None:
+        """Line strips, each (K, 3) in the map frame or (K, 2) in an image's pixels (all alike)."""
+        strips = [np.asarray(strip) for strip in strips]
+        if not strips:
+            raise RecorderInputError("strips: expected at least one line strip, got none")
+        first = strips[0]
+        dims = first.shape[1] if first.ndim == 2 and first.shape[1] in (2, 3) else 3
+        strips = [_rows(f"strips[{index}]", strip, dims) for index, strip in enumerate(strips)]
+        if any(len(strip) < 2 for strip in strips):
+            raise RecorderInputError("strips: expected at least two points in every strip")
+        count = len(strips)
+        self._submit(self._converter.lines, (_path(path), [s.astype(np.float32) for s in strips],
+                                             _labels(labels, count), _colors(colors, count)))
 
     def text(self, path: str, message: str, level: str = "INFO") -> None:
         """A line of the text log; ``level`` one of TRACE, DEBUG, INFO, WARN(ING), ERROR, CRITICAL."""

@@ -169,8 +169,16 @@ def least_squares_plane(points: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def front_size(capture: RgbdCapture, drawer_box: Sequence[float], plane: np.ndarray) -> tuple[float, float]:
-    """Width and height (metres) of ``drawer_box`` on the map-frame ``plane``: its corner rays cut with the
-    plane, averaging opposite edges."""
+    """Width and height (metres) of ``drawer_box`` on the map-frame ``plane``, averaging opposite edges of
+    its :func:`front_outline`."""
+    hits = front_outline(capture, drawer_box, plane)
+    edge = np.linalg.norm(np.roll(hits, -1, axis=0) - hits, axis=1)  # top, right, bottom, left
+    return float(0.5 * (edge[0] + edge[2])), float(0.5 * (edge[1] + edge[3]))
+
+
+def front_outline(capture: RgbdCapture, drawer_box: Sequence[float], plane: np.ndarray) -> np.ndarray:
+    """The corners (4, 3; top left, top right, bottom right, bottom left in the image) of ``drawer_box``
+    on the map-frame ``plane``: its corner rays cut with the plane."""
     box = as_box(drawer_box, "drawer_box")
     k = capture.intrinsics
     corners = np.array([[box[0], box[1]], [box[2], box[1]], [box[2], box[3]], [box[0], box[3]]])
@@ -180,9 +188,7 @@ def front_size(capture: RgbdCapture, drawer_box: Sequence[float], plane: np.ndar
     along = rays @ plane[:3]
     if np.any(np.abs(along) < 1e-6 * np.linalg.norm(rays, axis=1)):
         raise AxisEstimationError("a drawer box corner ray runs parallel to the drawer front plane")
-    hits = origin + rays * (-(origin @ plane[:3] + plane[3]) / along)[:, None]
-    edge = np.linalg.norm(np.roll(hits, -1, axis=0) - hits, axis=1)  # top, right, bottom, left
-    return float(0.5 * (edge[0] + edge[2])), float(0.5 * (edge[1] + edge[3]))
+    return origin + rays * (-(origin @ plane[:3] + plane[3]) / along)[:, None]
 
 
 def combined_confidence(confidences: Sequence[float]) -> float:
@@ -193,7 +199,9 @@ def combined_confidence(confidences: Sequence[float]) -> float:
 @dataclass(frozen=True, eq=False)
 class DrawerEstimate:
     """One drawer in the map frame: its handle centre, unit pull axis (out of the cabinet), front width and
-    height in metres, a confidence in [0, 1], and how many views it was seen in."""
+    height in metres, a confidence in [0, 1], how many views it was seen in, and the outline of its
+    front on the fitted plane (4, 3) from the view it came from (the most confident one once merged),
+    for display."""
 
     handle_position: np.ndarray
     axis: np.ndarray
@@ -201,6 +209,7 @@ class DrawerEstimate:
     height: float
     confidence: float
     views: int = 1
+    front: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         position = np.array(self.handle_position, dtype=float)
@@ -216,7 +225,13 @@ class DrawerEstimate:
                 f"DrawerEstimate needs confidence in [0, 1] and views >= 1, got {self.confidence}, {self.views}"
             )
         axis = unit(axis)
-        for name, value in (("handle_position", position), ("axis", axis)):
+        values = [("handle_position", position), ("axis", axis)]
+        if self.front is not None:
+            front = np.array(self.front, dtype=float)
+            if front.shape != (4, 3) or not np.all(np.isfinite(front)):
+                raise DrawerPerceptionError(f"DrawerEstimate.front must be 4 finite corners (4, 3), got {front.shape}")
+            values.append(("front", front))
+        for name, value in values:
             value.setflags(write=False)
             object.__setattr__(self, name, value)
 
@@ -234,6 +249,7 @@ def estimate_drawer(
         width=width,
         height=height,
         confidence=handle.confidence * drawer.confidence,
+        front=front_outline(capture, drawer.box, fit.plane),
     )
 
 
@@ -254,4 +270,5 @@ def refine(estimate: DrawerEstimate, new: DrawerEstimate, max_shift: float = 0.1
         height=new.height,
         confidence=combined_confidence([estimate.confidence, new.confidence]),
         views=estimate.views + new.views,
+        front=new.front,
     )

@@ -13,11 +13,13 @@ from perception.drawers.detections import DrawerPerceptionError
 
 def merge_estimates(estimates: Sequence[DrawerEstimate]) -> DrawerEstimate:
     """One estimate from several of the same drawer: confidence-weighted mean position and size, axes
-    flipped to agree with the most confident one before averaging, noisy-or confidence, summed views."""
+    flipped to agree with the most confident one before averaging, noisy-or confidence, summed views,
+    the most confident one's front outline."""
     if not estimates:
         raise DrawerPerceptionError("merge_estimates needs at least one estimate")
     weights = np.array([max(e.confidence, 1e-6) for e in estimates])
-    reference = estimates[int(np.argmax(weights))].axis
+    best = estimates[int(np.argmax(weights))]
+    reference = best.axis
     axes = np.array([e.axis if float(e.axis @ reference) >= 0.0 else -e.axis for e in estimates])
     mean_axis = weights @ axes
     if np.linalg.norm(mean_axis) < 1e-9:
@@ -29,6 +31,7 @@ def merge_estimates(estimates: Sequence[DrawerEstimate]) -> DrawerEstimate:
         height=float(weights @ [e.height for e in estimates] / weights.sum()),
         confidence=combined_confidence([e.confidence for e in estimates]),
         views=sum(e.views for e in estimates),
+        front=best.front,
     )
 
 

@@ -84,6 +84,8 @@ def run_recording(tmp_path_factory) -> Recording:
         recorder.image("world/hand_camera/color", rng.integers(0, 256, (48, 64, 3), dtype=np.uint8))
         recorder.depth("world/hand_camera/depth", np.full((48, 64), 1.5, np.float32))
         recorder.boxes2d("world/hand_camera/color/handles", np.array([[1, 2, 10, 20]]), labels=["handle"])
+        recorder.lines("world/hand_camera/color/matches", [np.array([[5.5, 11.0], [30.0, 20.0]])])
+        recorder.lines("world/fronts", [np.zeros((5, 3)), np.ones((5, 3))], labels=["front 0", "front 1"])
         recorder.text("mission", "fetch: FAILURE", level="warning")
         recorder.scalar("plots/grasp_score", 0.9)
         assert recorder.dropped == 0
@@ -130,6 +132,7 @@ def test_artifacts_are_logged_as_the_matching_archetypes(run_recording):
         "/world/hand_camera/depth": "DepthImage:meter",
         "/world/hand_camera/color/handles": "Boxes2D:half_sizes",
         "/plots/grasp_score": "Scalars:scalars",
+        "/world/hand_camera/color/matches": "LineStrips2D:strips", "/world/fronts": "LineStrips3D:strips",
     }
     for entity, component in expected.items():
         assert run_recording.column(entity, component), f"{component} missing at {entity}"
@@ -311,6 +314,9 @@ def test_it_is_a_recorder_for_the_leaves(tmp_path):
     (lambda r: r.depth("world/d", np.zeros((4, 4, 3))), "depth"),
     (lambda r: r.camera("world/c", (1, 1, 0, 0, 2, 2), np.eye(4)), "intrinsics"),
     (lambda r: r.boxes2d("world/b", np.zeros((2, 3))), "boxes_xyxy"),
+    (lambda r: r.lines("world/l", []), "strips"),
+    (lambda r: r.lines("world/l", [np.zeros((2, 3)), np.zeros((2, 2))]), r"strips\[1\]"),
+    (lambda r: r.lines("world/l", [np.zeros((1, 3))]), "strips"),
     (lambda r: r.text("log", "x", level="LOUD"), "level"),
     (lambda r: r.scalar("plots/x", "high"), "value"),
     (lambda r: r.set_time(-1, 0.0, 0.0), "tick"),

@@ -52,7 +52,16 @@ def test_the_object_is_found_in_its_drawer_and_the_drawers_are_closed_again(seed
     assert np.linalg.norm(finding.position - target.pose[:3, 3]) < 0.2
     assert "scissors" in result.reason
     assert max(openings(site.world)) < 0.02
-    assert Recording(result.recording).column("/tree", "tick") == list(range(result.ticks))
+    recording = Recording(result.recording)
+    assert recording.column("/tree", "tick") == list(range(result.ticks))
+    # the recording shows the matches, the fitted fronts, the drawers' states and what inspection saw
+    matches = recording.column("/world/hand_camera/color/matches", "LineStrips2D:strips")
+    assert matches and all(len(strip) == 2 for row in matches for strip in row), "handle centre -> drawer centre"
+    fronts = recording.column("/world/drawers/fused/fronts", "LineStrips3D:strips")
+    assert fronts and all(len(strip) == 5 for row in fronts for strip in row), "closed outlines of the fronts"
+    openings_logged = [row[0] for row in recording.column("/plots/drawer_opening", "Scalars:scalars")]
+    assert max(openings_logged) > 0.08 and openings_logged[-1] == 0.0, "opened, then pushed closed"
+    assert any("scissors" in line for line in recording.texts("/search/inspection"))
 
 
 def test_an_object_in_no_drawer_is_reported_after_every_drawer_was_opened(workdir, encoder):

@@ -1,0 +1,50 @@
+"""What the drawer leaves share: perceiving one hand-camera view of drawers, and logging it.
+
+The detection runs in a worker (``yield Compute(detect_view, ...)``), never in the tick.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from perception.drawers.view import DrawerView, drawers_in_view
+
+
+def detect_view(detector, capture, seed: int) -> DrawerView:
+    """Drawers and handles detected in ``capture``, matched, and estimated in 3D."""
+    return drawers_in_view(capture, detector.detect(capture), seed=seed)
+
+
+def _centre(box) -> np.ndarray:
+    return np.array([(box[0] + box[2]) / 2.0, (box[1] + box[3]) / 2.0])
+
+
+def log_view(recorder, path: str, capture, view: DrawerView) -> None:
+    """The capture with drawer and handle boxes, a line for each matched handle and drawer, and the
+    fitted fronts and pull axes of the drawers estimated from it."""
+    recorder.camera(path, capture.intrinsics, capture.camera_pose)
+    recorder.image(f"{path}/color", capture.color)
+    recorder.depth(f"{path}/depth", capture.depth)
+    for kind, found in (("drawer", view.drawers), ("handle", view.handles)):
+        if found:
+            recorder.boxes2d(f"{path}/color/{kind}s", np.array([d.box for d in found]),
+                             labels=[f"{kind} {d.confidence:.2f}" for d in found])
+    if view.matches:
+        handles, drawers = view.handles, view.drawers
+        recorder.lines(f"{path}/color/matches",
+                       [np.stack([_centre(handles[h].box), _centre(drawers[d].box)]) for h, d in view.matches],
+                       labels=[f"handle {h} - drawer {d}" for h, d in view.matches])
+    log_drawers(recorder, f"world/drawers/{path.rsplit('/', 1)[-1]}", view.estimates)
+
+
+def log_drawers(recorder, path: str, drawers: Sequence, labels: Sequence[str] | None = None) -> None:
+    """Drawer estimates in 3D: the pull axis from each handle, and the fitted front's outline."""
+    if not drawers:
+        return
+    recorder.arrows(f"{path}/axes", np.array([d.handle_position for d in drawers]),
+                    np.array([0.3 * d.axis for d in drawers]), labels=labels)
+    fronts = [d for d in drawers if d.front is not None]
+    if fronts:
+        recorder.lines(f"{path}/fronts", [np.vstack([d.front, d.front[:1]]) for d in fronts])
