@@ -16,7 +16,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from perception.body_planning import ObstacleMap, plan_body_poses  # noqa: E402
+from perception.body_planning import GRASP_PER_RING, GRASP_RADII, ObstacleMap, plan_body_poses  # noqa: E402
 from perception.geometry import planar_pose  # noqa: E402
 from perception.joint_optimisation import best_pairs, joint_scores  # noqa: E402
 from perception.path_planning import OccupancyGrid, plan_path  # noqa: E402
@@ -50,12 +50,12 @@ def main() -> None:
     build, obstacles = timed(lambda: ObstacleMap.from_scan(points, target_mask), 5)
     report("obstacle map (percentile floor, band, two KD-trees)", build)
     grasp, candidates = timed(lambda: plan_body_poses(target, obstacles), 20)
-    report("plan_body_poses, 2 rings x 16 (grasping)", grasp)
+    report(f"plan_body_poses, {len(GRASP_RADII)} rings x {GRASP_PER_RING} (grasping)", grasp)
     report("  obstacle map + grasping body poses", build + grasp, 0.5)
     views, _ = timed(lambda: plan_body_poses(target, obstacles, radii=(1.75, 2.0, 2.25), per_ring=64), 20)
     report("plan_body_poses, 3 rings x 64 (drawer views)", views)
     report("  obstacle map + drawer-view body poses", build + views, 0.5)
-    print(f"  valid grasping poses: {len(candidates)} of 32\n")
+    print(f"  valid grasping poses: {len(candidates)} of {len(GRASP_RADII) * GRASP_PER_RING}\n")
 
     angles = rng.uniform(0, 2 * np.pi, 32)
     centre = target.mean(axis=0)
