@@ -51,6 +51,30 @@ lying low behind the front (benchmarks/inspection_views.py measures it)."""
 AGREEMENT = 0.1
 """Metres within which two looks' sightings count as the same object."""
 
+INSIDE_MARGIN = 0.05
+"""Metres a sighting may lie outside the open drawer's box and still count (depth noise, a tall object)."""
+
+
+def inside_drawer(position: np.ndarray, drawer, opening: float, margin: float = INSIDE_MARGIN) -> bool:
+    """Whether ``position`` lies in the pulled-out part of ``drawer`` (opened ``opening`` m), or a
+    little behind it: within the front's width and height (its size around the handle, widened to its
+    fitted outline where known) and between the open front and ``opening`` + 0.1 m behind it. A
+    detection of something beside or below the drawer is not a sighting in it."""
+    axis = np.array([drawer.axis[0], drawer.axis[1], 0.0])
+    axis /= np.linalg.norm(axis)
+    across = np.array([-axis[1], axis[0], 0.0])
+    handle = np.asarray(drawer.handle_position, dtype=float)
+    corners = np.array([[0.0, drawer.width / 2, drawer.height / 2], [0.0, -drawer.width / 2, -drawer.height / 2]])
+    sideways, heights = corners[:, 1], corners[:, 2]
+    if drawer.front is not None:
+        outline = np.asarray(drawer.front) - handle
+        sideways, heights = np.concatenate([sideways, outline @ across]), np.concatenate([heights, outline[:, 2]])
+    side_range, height_range = (sideways.min(), sideways.max()), (heights.min(), heights.max())
+    offset = np.asarray(position, dtype=float) - (handle + opening * axis)
+    return bool(-(opening + 0.1) - margin <= offset @ axis <= margin
+                and side_range[0] - margin <= offset @ across <= side_range[1] + margin
+                and height_range[0] - margin <= offset[2] <= height_range[1] + margin)
+
 
 def agreeing_sightings(looks: list[list[tuple[np.ndarray, float]]], radius: float = AGREEMENT
                        ) -> tuple[list[np.ndarray], float]:
@@ -74,8 +98,9 @@ def agreeing_sightings(looks: list[list[tuple[np.ndarray, float]]], radius: floa
 class InspectDrawer(Skill):
     """Holds the hand camera over the open drawer (pitched steeply down) and runs the zero-shot
     detector for the query, from up to three views: the majority decides, and its looks must have
-    seen the object in the same place (``agreeing_sightings``), so one missed or false detection does
-    not decide the search; two looks that agree end it early. Writes a :class:`Finding` (or None)."""
+    seen the object in the same place (``agreeing_sightings``) inside the drawer (``inside_drawer``),
+    so one missed or false detection does not decide the search; two looks that agree end it
+    early. Writes a :class:`Finding` (or None)."""
 
     def __init__(self, name: str = "inspect drawer", *, threshold: float = 0.5,
                  views: tuple[tuple[float, float], ...] = INSPECTION_VIEWS,
@@ -107,7 +132,7 @@ class InspectDrawer(Skill):
             detections = yield Compute(detector.detect, (capture.color, [query]), {"threshold": self.threshold})
             self._log(capture, detections, len(looks))
             positions = [(object_position(capture, d.box), d.score) for d in detections]
-            looks.append([(p, s) for p, s in positions if p is not None])
+            looks.append([(p, s) for p, s in positions if p is not None and inside_drawer(p, drawer, opening)])
             agreeing, score = agreeing_sightings(looks)
         if len(agreeing) < needed:
             self.feedback_message = (f"no '{query}' in this drawer (at most {len(agreeing)} of {len(looks)} "

@@ -255,7 +255,8 @@ def estimate_drawer(
 
 def refine(estimate: DrawerEstimate, new: DrawerEstimate, max_shift: float = 0.1) -> DrawerEstimate:
     """The close-up measurement ``new`` in place of ``estimate`` (its geometry is trusted more), with
-    views and confidence combined; raises :class:`RefinementRejected` if its handle moved over ``max_shift`` m."""
+    views and confidence combined and the front outline seen from afar kept (a close-up may cut the
+    front at the image border); raises :class:`RefinementRejected` if its handle moved over ``max_shift`` m."""
     shift = float(np.linalg.norm(new.handle_position - estimate.handle_position))
     if shift > max_shift:
         raise RefinementRejected(
@@ -270,5 +271,5 @@ def refine(estimate: DrawerEstimate, new: DrawerEstimate, max_shift: float = 0.1
         height=new.height,
         confidence=combined_confidence([estimate.confidence, new.confidence]),
         views=estimate.views + new.views,
-        front=new.front,
+        front=estimate.front if estimate.front is not None else new.front,  # a close-up may cut the front
     )

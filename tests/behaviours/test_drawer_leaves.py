@@ -1,13 +1,15 @@
 """Search leaves against a scripted robot: where to stand, pulling a drawer open, closing it,
 looking inside, and what the search reports."""
 
+import dataclasses
+
 import numpy as np
 import py_trees
 import pytest
 from py_trees.common import Status
 
 from behaviours import keys
-from behaviours.inspect_drawer import Finding, InspectDrawer, ObjectInThisDrawer, ReportNotFound
+from behaviours.inspect_drawer import Finding, InspectDrawer, ObjectInThisDrawer, ReportNotFound, inside_drawer
 from behaviours.open_drawer import PULL, CloseDrawer, ImpedancePull, PlanDrawerStand
 from perception.body_planning import ObstacleMap
 from perception.drawers import DrawerEstimate
@@ -156,6 +158,24 @@ def test_the_looks_must_agree_on_where_the_object_is(drawer, boxes_per_look, fou
     assert (finding is not None) == found, leaf.feedback_message
     if found:
         np.testing.assert_allclose(finding.seen_at, [1.9, 1.0, 0.5], atol=0.01, err_msg="where the agreeing looks saw it")
+
+
+@pytest.mark.parametrize("position, inside", [
+    ((1.9, 1.0, 0.55), True),  # in the pulled-out part (the open front is at x = 1.7)
+    ((2.05, 1.0, 0.55), True),  # a little behind it, inside the cabinet
+    ((1.9, 1.4, 0.55), False),  # beside the drawer (it is 0.5 m wide)
+    ((1.9, 1.0, 0.3), False),  # below it (its front is 0.2 m high)
+    ((1.5, 1.0, 0.55), False),  # in front of the open drawer
+])
+def test_a_sighting_counts_only_inside_the_open_drawer(drawer, position, inside):
+    assert inside_drawer(np.array(position), drawer, opening=0.3) == inside
+
+
+def test_the_fitted_front_outline_bounds_the_drawer_where_known(drawer):
+    front = np.array([[2.0, 1.4, 0.7], [2.0, 0.9, 0.7], [2.0, 0.9, 0.5], [2.0, 1.4, 0.5]])  # handle off centre
+    fitted = dataclasses.replace(drawer, front=front)
+    assert inside_drawer(np.array([1.9, 1.35, 0.55]), fitted, opening=0.3)
+    assert not inside_drawer(np.array([1.9, 1.35, 0.55]), drawer, opening=0.3), "0.5 m wide around the handle"
 
 
 def test_an_empty_drawer_is_not_the_one(drawer):

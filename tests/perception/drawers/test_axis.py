@@ -1,5 +1,7 @@
 """Handle position, drawer pull axis (RANSAC plane) and front size from one capture; refinement."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -12,7 +14,7 @@ from perception.drawers import (
     handle_position,
     refine,
 )
-from perception.drawers.axis import combined_confidence, front_points, front_size
+from perception.drawers.axis import combined_confidence, front_outline, front_points, front_size
 from perception.geometry import backproject, transform_points, unit
 
 from .scenes import INTRINSICS, camera_pose, render_plane
@@ -129,7 +131,7 @@ def test_drawer_estimate_normalises_its_axis_and_is_read_only():
 @pytest.mark.parametrize(
     "kwargs",
     [dict(handle_position=(1.0, 2.0)), dict(axis=(0.0, 0.0, 0.0)), dict(width=0.0), dict(confidence=1.5),
-     dict(views=0)],
+     dict(views=0), dict(front=np.zeros((3, 3)))],
 )
 def test_drawer_estimate_rejects_bad_fields(kwargs):
     fields = dict(handle_position=(0.0, 0.0, 0.5), axis=(0.0, -1.0, 0.0), width=0.5, height=0.2,
@@ -174,3 +176,22 @@ def test_refitting_to_the_tight_inliers_ignores_a_strip_standing_a_little_proud_
     reference = drawer_axis(capture, (200, 150, 440, 330), None, refine_distance=None)
     assert angle_deg(refined.normal, normal) < 0.5
     assert angle_deg(reference.normal, normal) > 2 * angle_deg(refined.normal, normal)
+
+
+def test_refinement_keeps_the_front_outline_seen_from_afar():
+    far_front, near_front = np.zeros((4, 3)), np.ones((4, 3))
+    far = dataclasses.replace(estimate((1.0, 2.0, 0.5)), front=far_front)
+    near = dataclasses.replace(estimate((1.02, 2.0, 0.5)), front=near_front)
+    np.testing.assert_array_equal(refine(far, near).front, far_front)  # a close-up may cut the front
+    np.testing.assert_array_equal(refine(estimate((1.0, 2.0, 0.5)), near).front, near_front)
+
+
+def test_the_front_outline_is_the_box_corners_on_the_fitted_plane():
+    capture = flat_capture(1.5)
+    box = (100, 100, 320, 210)
+    fit = drawer_axis(capture, box, None)
+    corners = front_outline(capture, box, fit.plane)
+    assert corners.shape == (4, 3)
+    np.testing.assert_allclose(corners @ fit.plane[:3] + fit.plane[3], 0.0, atol=1e-9)  # on the plane
+    top, right = np.linalg.norm(corners[1] - corners[0]), np.linalg.norm(corners[2] - corners[1])
+    assert (top, right) == pytest.approx(front_size(capture, box, fit.plane), rel=0.01)
