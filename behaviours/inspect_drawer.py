@@ -51,6 +51,10 @@ lying low behind the front (benchmarks/inspection_views.py measures it)."""
 AGREEMENT = 0.1
 """Metres within which two looks' sightings count as the same object."""
 
+MAX_BOX_FRACTION = 0.6
+"""A detection box covering more of the picture than this is the drawer or the cabinet itself, not
+an object lying in it (from 0.4-0.5 m the largest objects fill about half of the picture)."""
+
 INSIDE_MARGIN = 0.05
 """Metres a sighting may lie outside the open drawer's box and still count (depth noise, a tall object)."""
 
@@ -99,8 +103,8 @@ class InspectDrawer(Skill):
     """Holds the hand camera over the open drawer (pitched steeply down) and runs the zero-shot
     detector for the query, from up to three views: the majority decides, and its looks must have
     seen the object in the same place (``agreeing_sightings``) inside the drawer (``inside_drawer``),
-    so one missed or false detection does not decide the search; two looks that agree end it
-    early. Writes a :class:`Finding` (or None)."""
+    in a box smaller than most of the picture, so one missed or false detection does not decide the
+    search; two looks that agree end it early. Writes a :class:`Finding` (or None)."""
 
     def __init__(self, name: str = "inspect drawer", *, threshold: float = 0.5,
                  views: tuple[tuple[float, float], ...] = INSPECTION_VIEWS,
@@ -131,7 +135,9 @@ class InspectDrawer(Skill):
             capture = self.robot.capture_hand()
             detections = yield Compute(detector.detect, (capture.color, [query]), {"threshold": self.threshold})
             self._log(capture, detections, len(looks))
-            positions = [(object_position(capture, d.box), d.score) for d in detections]
+            picture = capture.intrinsics.width * capture.intrinsics.height
+            positions = [(object_position(capture, d.box), d.score) for d in detections
+                         if (d.box[2] - d.box[0]) * (d.box[3] - d.box[1]) <= MAX_BOX_FRACTION * picture]
             looks.append([(p, s) for p, s in positions if p is not None and inside_drawer(p, drawer, opening)])
             agreeing, score = agreeing_sightings(looks)
         if len(agreeing) < needed:

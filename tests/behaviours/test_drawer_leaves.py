@@ -141,12 +141,14 @@ class SeesBoxes:
 
 
 CENTRE, CORNER = (70.0, 50.0, 90.0, 70.0), (0.0, 0.0, 20.0, 20.0)  # the corner is ~0.2 m from the centre
+WHOLE = (0.0, 0.0, 160.0, 110.0)  # centred near the centre, but 92 % of the 160 x 120 picture
 
 
 @pytest.mark.parametrize("boxes_per_look, found", [
     ([[CORNER], [CENTRE], [CENTRE]], True),  # a false detection elsewhere is outvoted
     ([[CORNER], [CENTRE], []], False),  # two looks that saw things in different places do not agree
     ([[CORNER, CENTRE], [CENTRE]], True),  # any detection of a look may be the one that agrees
+    ([[WHOLE], [WHOLE], [WHOLE]], False),  # a box of most of the picture is the drawer itself
 ])
 def test_the_looks_must_agree_on_where_the_object_is(drawer, boxes_per_look, found):
     board.set(keys.QUERY, "scissors")

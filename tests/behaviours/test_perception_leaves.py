@@ -1,6 +1,8 @@
 """Localize, estimate grasps, plan body pose, navigate and load scan, as leaves: they read their
 inputs from the blackboard, run the algorithm in a worker, write their outputs, and fail clearly."""
 
+from dataclasses import dataclass, replace
+
 import numpy as np
 import py_trees
 import pytest
@@ -10,12 +12,13 @@ from behaviours import keys
 from behaviours.estimate_grasps import EstimateGrasps
 from behaviours.load_scan import LoadScan
 from behaviours.localize import LocalizeObject
-from behaviours.navigate import Navigate
+from behaviours.navigate import BACK_OFF, Navigate, back_off_pose
 from behaviours.plan_body_pose import PlanBodyPose
 from tests.fakes import FakeRobot, resources_for, tick_until_done
 from tests.fakes import WordEncoder
 from perception.body_planning import ObstacleMap
-from perception.geometry import frame_from_x_axis, planar_pose
+from perception.geometry import frame_from_x_axis, interpolate_poses, planar_pose, yaw_of
+from robot.interface import CommandStatus
 from perception.grasps import Grasps
 from perception.query import QueryMatch
 from perception.scan import Scan
@@ -159,6 +162,51 @@ def test_navigate_fails_when_the_walk_is_blocked(room):
     leaf = Navigate()
     assert tick_until_done(leaf, resources_for(robot)) == Status.FAILURE
     assert "blocked by chair_1" in leaf.feedback_message
+    assert [name for name, _ in robot.calls] == ["walk"], "stopped where it started: nothing to undo"
+
+
+@dataclass
+class StopsHalfway(FakeRobot):
+    """A robot whose first walk stops halfway along its last straight leg, blocked; later walks succeed."""
+
+    def walk(self, waypoints):
+        if any(name == "walk" for name, _ in self.calls):
+            return super().walk(waypoints)
+        command = self._command("walk", waypoints)
+        command.outcome, command.message = CommandStatus.FAILED, "blocked by chair_1"
+        self.state_now = replace(self.state_now, body_pose=interpolate_poses(waypoints[-2], waypoints[-1], [0.5])[0])
+        return command
+
+
+def test_a_body_stopped_short_backs_off_the_way_it_came_before_failing(room):
+    room_scene, scan = room
+    board.set(keys.OBSTACLES, ObstacleMap.from_scan(scan.points))
+    board.set(keys.BODY_GOAL, planar_pose(3.5, 5.0, -np.pi / 2, z=0.52))
+    robot = StopsHalfway()
+    robot.state_now = replace(robot.state_now, body_pose=planar_pose(3.5, 1.5, 0.0, z=0.52))
+    leaf = Navigate()
+    assert tick_until_done(leaf, resources_for(robot)) == Status.FAILURE
+    assert "blocked by chair_1" in leaf.feedback_message and "backed off the way it came" in leaf.feedback_message
+    planned, (back,) = robot.calls[0][1][0], robot.calls[1][1][0]
+    leg = planned[-1][:2, 3] - planned[-2][:2, 3]
+    stopped = interpolate_poses(planned[-2], planned[-1], [0.5])[0]
+    step = back[:2, 3] - stopped[:2, 3]
+    assert np.linalg.norm(step) == pytest.approx(min(BACK_OFF, np.linalg.norm(leg) / 2))
+    assert step @ leg < 0, "back along the leg, not on towards the obstacle"
+
+
+def test_backing_off_undoes_the_move_the_body_stopped_on():
+    path = [planar_pose(0.0, 0.0, 0.0), planar_pose(2.0, 0.0, 0.0), planar_pose(2.0, 0.0, np.pi / 2),
+            planar_pose(2.0, 2.0, np.pi / 2)]
+    walking = back_off_pose(path, planar_pose(2.0, 1.2, np.pi / 2))
+    np.testing.assert_allclose(walking[:2, 3], [2.0, 1.0])
+    assert yaw_of(walking) == pytest.approx(np.pi / 2), "stepping back, not turning"
+    turning = back_off_pose(path, planar_pose(2.0, 0.0, 0.6))
+    np.testing.assert_allclose(turning[:2, 3], [2.0, 0.0])
+    assert yaw_of(turning) == pytest.approx(0.0), "turning back to the heading before the turn"
+    barely = back_off_pose(path, planar_pose(0.05, 0.0, 0.0))
+    np.testing.assert_allclose(barely[:2, 3], [0.0, 0.0], atol=1e-9, err_msg="no farther back than the start")
+    assert back_off_pose(path, planar_pose(5.0, 5.0, 0.0)) is None, "not on the path: no way back known"
 
 
 @pytest.mark.parametrize("folder, message", [(None, "no scan folder"), ("/nonexistent/scan", "nonexistent")])
