@@ -10,7 +10,7 @@ from behaviours.skill import CommandFailed, Compute, Skill, SkillFailure
 from perception.drawers.axis import DrawerEstimate, RefinementRejected, refine
 from perception.geometry import frame_from_x_axis, make_pose, unit
 from perception.viewpoints import hand_look_at
-from robot.interface import SPOT, ImpedanceCommand
+from robot.interface import GRIPPER_MAX_OPENING, SPOT, ImpedanceCommand
 
 STAND_OFF = 1.0  # metres in front of the handle (the reference code's distance)
 APPROACH = 0.1  # pre-grasp distance in front of the handle
@@ -20,6 +20,7 @@ PUSH_STIFFNESS = (300.0, 0.0, 0.0, 60.0, 30.0, 30.0)
 DAMPING = (2.5, 2.5, 2.5, 1.0, 1.0, 1.0)
 PULL_DURATION = 6.0
 MIN_OPENING = 0.08  # a pull that moved the drawer less than this did not open it
+HANDLE_OPENINGS = (0.1, 0.06)  # gripper openings of a first and a later try at grasping a handle (m)
 OPENING_PLOT = "plots/drawer_opening"  # how far the drawer being searched is open (m), over time
 
 
@@ -103,20 +104,30 @@ class RefineAxis(Skill):
 
 class ImpedancePull(Skill):
     """Grasps the handle and pulls it along the axis with an impedance command that is compliant
-    across the axis; writes how far the drawer opened, fails if it did not open."""
+    across the axis; writes how far the drawer opened, fails if it did not open. Each new try at the
+    same drawer (under a Retry) opens the fingers less wide (``openings``): a wide-open hand may meet
+    a top board or the front above a handle near its edge."""
 
-    def __init__(self, name: str = "impedance pull", *, drawer_key: str = keys.DRAWER,
-                 opening_key: str = keys.OPENING):
+    def __init__(self, name: str = "impedance pull", *, openings: tuple[float, ...] = HANDLE_OPENINGS,
+                 drawer_key: str = keys.DRAWER, opening_key: str = keys.OPENING):
         super().__init__(name, reads={"drawer": drawer_key}, writes={"opening": opening_key})
+        if not openings or not all(0.0 < o <= GRIPPER_MAX_OPENING for o in openings):
+            raise ValueError(f"openings: expected gripper openings in (0, {GRIPPER_MAX_OPENING}] m, got {openings!r}")
+        self.openings = openings
+        self._tries: tuple[object, int] = (None, 0)  # the drawer last tried, and how often
 
     def steps(self):
         drawer = self.require("drawer")
+        tried, count = self._tries
+        count = count + 1 if tried is drawer else 0
+        self._tries = (drawer, count)
+        width = self.openings[min(count, len(self.openings) - 1)]
         self.write("opening", 0.0)
-        yield self.robot.set_gripper(0.1)
+        yield self.robot.set_gripper(width)
         yield self.robot.move_hand([handle_grasp_pose(drawer, APPROACH), handle_grasp_pose(drawer)])
         yield self.robot.set_gripper(0.0)
         if not self.robot.state().holding:
-            yield self.robot.set_gripper(0.1)
+            yield self.robot.set_gripper(width)
             yield self.robot.move_hand([handle_grasp_pose(drawer, APPROACH)])
             raise SkillFailure("the gripper missed the handle")
         start = self.robot.state().hand_pose[:3, 3]
@@ -131,7 +142,7 @@ class ImpedancePull(Skill):
         opening = float((self.robot.state().hand_pose[:3, 3] - start) @ drawer.axis)
         self.write("opening", max(opening, 0.0))
         self.recorder.scalar(OPENING_PLOT, max(opening, 0.0))
-        yield self.robot.set_gripper(0.1)
+        yield self.robot.set_gripper(width)
         back = self.robot.state().hand_pose @ make_pose(translation=(-APPROACH, 0.0, 0.0))
         yield self.robot.move_hand([back])
         if opening < MIN_OPENING:

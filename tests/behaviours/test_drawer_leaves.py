@@ -55,6 +55,21 @@ def test_a_missed_handle_fails_the_pull(drawer):
     assert "missed the handle" in leaf.feedback_message
 
 
+def test_each_new_try_at_the_same_drawer_opens_the_fingers_less(drawer):
+    robot = FakeRobot(failures={"move_hand": "hand collides with dresser_0"})
+    leaf = ImpedancePull()
+    widths = []
+    for _ in range(3):
+        robot.calls.clear()
+        assert tick_until_done(leaf, resources_for(robot)) == Status.FAILURE
+        widths.append(robot.calls[0][1][0])  # the first command opens the gripper
+    assert widths == [0.1, 0.06, 0.06]
+    board.set(keys.DRAWER, dataclasses.replace(drawer))  # another drawer: start wide again
+    robot.calls.clear()
+    tick_until_done(leaf, resources_for(robot))
+    assert robot.calls[0][1][0] == 0.1
+
+
 def test_a_drawer_that_will_not_open_fails_with_the_reason(drawer):
     robot = FakeRobot(failures={"impedance": "drawer jammed: pull 9 deg off its axis"})
     leaf = ImpedancePull()
