@@ -75,6 +75,8 @@ class PairChecks(NamedTuple):
     def describe(self, reach: float) -> str:
         """Which checks ruled the pairs out, e.g. for a planner that found none feasible."""
         pairs = self.in_reach.size
+        if pairs == 0:
+            return f"no pairs to check ({self.in_reach.shape[0]} body poses x {self.in_reach.shape[1]} grasps)"
         return (f"{int(self.in_reach.sum())} of {pairs} pairs in the arm's reach (nearest grasp "
                 f"{float(self.distance.min()):.2f} m from the shoulder, reach {reach:.2f} m), "
                 f"{int(self.from_front.sum())} not approaching from behind, "

@@ -14,6 +14,7 @@ from perception.joint_optimisation import (
     hand_path,
     hand_path_clear,
     joint_scores,
+    pair_checks,
     rule_out_blocked_hand_paths,
 )
 from robot.interface import SPOT
@@ -225,3 +226,18 @@ def test_the_best_pairs_with_blocked_hand_paths_are_ruled_out():
     both_blocked = np.stack([LEVEL_GRASP, LEVEL_GRASP])
     limited = rule_out_blocked_hand_paths(scores, BODY[None], both_blocked, board, limit=1)
     assert limited.tolist() == [[-np.inf, 0.5]]  # the second pair is beyond the limit: left unchecked
+
+
+def test_pair_checks_say_which_check_ruled_the_pairs_out():
+    body = np.eye(4)[None]
+    far = np.array([[5.0, 0.0, 0.5]])  # 5 m ahead: out of reach
+    checks = pair_checks(np.array([[1.0, 0.0, 0.0]]), far, body, far[0])
+    assert not checks.feasible.any()
+    text = checks.describe(0.98)
+    assert "0 of 1 pairs in the arm's reach" in text and "reach 0.98 m" in text
+    assert "1 not approaching from behind" in text
+
+
+def test_pair_checks_describe_an_empty_plan_without_failing():
+    checks = pair_checks(np.zeros((0, 3)), np.zeros((0, 3)), np.eye(4)[None], np.zeros(3))
+    assert "no pairs to check" in checks.describe(0.98)
