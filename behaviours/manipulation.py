@@ -158,19 +158,38 @@ class StowArm(Skill):
         self.feedback_message = "arm stowed"
 
 
-class Release(Skill):
-    """Put the object down in front of the robot, open the gripper and stow the arm."""
+RELEASE_SPOTS = tuple((reach, angle) for reach in (0.8, 0.7) for angle in (0.0, 0.4, -0.4, 0.8, -0.8))
+"""(distance from the body's centre in m, bearing in rad from straight ahead) of the places to put
+the object down, in order of preference."""
 
-    def __init__(self, name: str = "release", *, reach: float = 0.8, height: float = 0.25):
-        super().__init__(name)
-        self.reach, self.height = reach, height
+
+def release_place(body_pose: np.ndarray, obstacles, clearance: float) -> np.ndarray:
+    """The first of RELEASE_SPOTS around ``body_pose`` (floor-plane xy) with no obstacle of the scan's
+    footprint band within ``clearance``; straight ahead when there is no map or no spot is clear."""
+    spots = [transform_points(body_pose, [[reach * np.cos(a), reach * np.sin(a), 0.0]])[0, :2]
+             for reach, a in RELEASE_SPOTS]
+    if obstacles is not None:
+        for spot in spots:
+            if not obstacles.footprint_tree.query_ball_point(spot, clearance):
+                return spot
+    return spots[0]
+
+
+class Release(Skill):
+    """Put the object down near the front of the robot where the scan shows room for it (something
+    at the start may stand within the arm's reach), open the gripper and stow the arm."""
+
+    def __init__(self, name: str = "release", *, height: float = 0.25, clearance: float = 0.3,
+                 obstacles_key: str = keys.OBSTACLES):
+        super().__init__(name, reads={"obstacles": obstacles_key})
+        self.height, self.clearance = height, clearance
 
     def steps(self):
         state = self.robot.state()
         if not state.holding:
             raise SkillFailure("nothing in the gripper to release")
         body = state.body_pose
-        place = transform_points(body, [[self.reach, 0.0, 0.0]])[0]
+        place = release_place(body, self.read("obstacles"), self.clearance)
         floor_z = body[2, 3] - SPOT.body_height
         pointing_down = frame_from_x_axis([0.0, 0.0, -1.0], up=body[:3, 0])
         hand = make_pose(pointing_down, (place[0], place[1], floor_z + self.height))

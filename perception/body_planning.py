@@ -225,16 +225,22 @@ def line_of_sight(
     return ~np.any(blocked & before_target, axis=1)
 
 
+HIGH_LOOK = 0.7
+"""Metres above the shoulder the hand camera can also be raised to look down over an edge: a flat
+object at the back of a desk against a wall is seen from no lower stance that the desk allows."""
+
+
 def _sees_target(obstacles: ObstacleMap, poses: np.ndarray, target_points: np.ndarray, eye_lift: float,
                  clearance: float, geometry: SpotGeometry) -> np.ndarray:
-    """(C,) whether the hand camera of each body pose, held ``eye_lift`` above the shoulder or low
-    at it (under a board), sees the target's centroid or its point nearest to the camera."""
+    """(C,) whether the hand camera of each body pose, held ``eye_lift`` above the shoulder, raised
+    high (``HIGH_LOOK``) or low at it (under a board), sees the target's centroid or its point
+    nearest to the camera."""
     sight = np.zeros(len(poses), dtype=bool)
     if len(poses) == 0:
         return sight
     target_tree = cKDTree(target_points)
     centroid = target_points.mean(axis=0)
-    for lift in (eye_lift, 0.0):
+    for lift in (eye_lift, HIGH_LOOK, 0.0):
         eyes = poses[:, :3, :3] @ (np.asarray(geometry.shoulder, dtype=float) + (0.0, 0.0, lift)) + poses[:, :3, 3]
         nearest = target_points[target_tree.query(eyes)[1]]
         for aim in (centroid, nearest):
@@ -262,8 +268,9 @@ def plan_body_poses(
     Candidates lie on ``radii`` rings of ``per_ring`` each around the target centroid. Valid means:
     the footprint (grown by ``margin``) lies inside ``bounds`` (default: the scan's xy bounds) and
     holds no footprint-band point, the shoulder keeps ARM_BASE_RADIUS from every point, and the hand
-    camera, raised ``eye_lift`` above the shoulder as when Spot looks at a target or held low at the
-    shoulder (under a board), sees the centroid or the target's point nearest to it (``sight_clearance``).
+    camera, raised ``eye_lift`` above the shoulder as when Spot looks at a target, raised high
+    (``HIGH_LOOK``) or held low at the shoulder (under a board), sees the centroid or the target's point
+    nearest to it (``sight_clearance``).
     d_obstacles is capped at ``obstacle_horizon``: farther obstacles do not change where to stand
     (by default about what the body needs to turn on the spot; beyond it the nearer stance wins, so
     the arm is not left at the end of its reach).

@@ -11,7 +11,8 @@ from py_trees.common import Status
 from behaviours import keys
 from behaviours.fetch_plan import Choice, FetchPlan
 from behaviours.manipulation import APPROACH_START, PREGRASP_BACKOFF, Carry, GraspObject, Release
-from perception.geometry import make_pose
+from perception.body_planning import ObstacleMap
+from perception.geometry import make_pose, planar_pose
 from perception.query import QueryMatch
 from robot.interface import SPOT, CameraIntrinsics, RgbdCapture
 from tests.fakes import FakeRobot, resources_for, tick_until_done
@@ -227,6 +228,21 @@ def test_release_puts_the_object_down_in_front_and_opens():
     hand = robot.calls[0][1][0][0]
     assert hand[0, 3] > 0.5  # in front of the body
     assert np.allclose(hand[:3, 0], [0.0, 0.0, -1.0])  # pointing down
+
+
+def test_release_puts_the_object_where_the_scan_shows_room_not_against_a_wall():
+    rng = np.random.default_rng(0)
+    wall = np.column_stack([np.full(400, 0.9), rng.uniform(-0.4, 0.4, 400), rng.uniform(0.0, 2.0, 400)])
+    floor = np.column_stack([rng.uniform(-2, 2, (2000, 2)), np.zeros(2000)])
+    py_trees.blackboard.Blackboard.set(keys.OBSTACLES, ObstacleMap.from_scan(np.concatenate([wall, floor])))  # a wall 0.9 m ahead
+    robot = FakeRobot()
+    robot.state_now = replace(robot.state_now, body_pose=planar_pose(0.0, 0.0, 0.0, z=SPOT.body_height))
+    robot.set_gripper(0.0)  # holding
+    robot.calls.clear()
+    assert tick_until_done(Release(), resources_for(robot)) == Status.SUCCESS
+    hand = robot.calls[0][1][0][0]
+    assert abs(hand[1, 3]) > 0.3, "off to one side of the wall's stretch"
+    assert np.min(np.linalg.norm(wall[:, :2] - hand[:2, 3], axis=1)) >= 0.3
 
 
 def test_release_with_an_empty_gripper_fails():

@@ -12,6 +12,7 @@ from perception.body_planning import (
     FOOTPRINT_CELL,
     GRASP_PER_RING,
     GRASP_RADII,
+    HIGH_LOOK,
     NoBodyPoseError,
     ObstacleMap,
     line_of_sight,
@@ -225,3 +226,22 @@ def test_obstacle_map_drops_the_target_and_keeps_only_the_band_for_the_footprint
 def test_bad_input_is_named(room, room_map, call, message):
     with pytest.raises(ValueError, match=message):
         call(room, room_map)
+
+
+def test_an_object_behind_a_row_of_books_on_a_desk_is_seen_from_the_camera_raised_high():
+    rng = np.random.default_rng(5)
+    desk = table_points((0.0, 2.8), (0.5, 4.2), 0.01, rng, height=0.75)
+    books = box_points((0.42, 3.1, 0.75), (0.48, 3.9, 0.92), 0.01, rng)  # 17 cm tall, along the front edge
+    target = box_points((0.04, 3.45, 0.75), (0.14, 3.55, 0.78), 0.005, rng)
+    behind_books = scene([room_points(spacing=0.05, rng=rng), desk, books], target)
+    obstacles = ObstacleMap.from_scan(behind_books.points, behind_books.target_mask)
+
+    candidates = plan_body_poses(behind_books.target_points, obstacles)
+
+    best = candidates[0]
+    targets = cKDTree(behind_books.target_points)
+    eye = {lift: best.pose[:3, :3] @ (np.asarray(SPOT.shoulder) + (0, 0, lift)) + best.pose[:3, 3]
+           for lift in (0.35, HIGH_LOOK)}
+    assert line_of_sight(obstacles, eye[HIGH_LOOK][None], targets, behind_books.centroid, 0.03)[0]
+    assert not line_of_sight(obstacles, eye[0.35][None], targets, behind_books.centroid, 0.03)[0], \
+        "the usual look is blocked by the books"
