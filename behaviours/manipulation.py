@@ -158,21 +158,22 @@ class StowArm(Skill):
         self.feedback_message = "arm stowed"
 
 
-RELEASE_SPOTS = tuple((reach, angle) for reach in (0.8, 0.7) for angle in (0.0, 0.4, -0.4, 0.8, -0.8))
+RELEASE_SPOTS = tuple((reach, angle) for reach in (0.8, 0.7)
+                      for angle in (0.0, 0.4, -0.4, 0.8, -0.8, 1.2, -1.2))
 """(distance from the body's centre in m, bearing in rad from straight ahead) of the places to put
-the object down, in order of preference."""
+the object down, in order of preference; all within the arm's reach of the shoulder."""
 
 
 def release_place(body_pose: np.ndarray, obstacles, clearance: float) -> np.ndarray:
     """The first of RELEASE_SPOTS around ``body_pose`` (floor-plane xy) with no obstacle of the scan's
-    footprint band within ``clearance``; straight ahead when there is no map or no spot is clear."""
-    spots = [transform_points(body_pose, [[reach * np.cos(a), reach * np.sin(a), 0.0]])[0, :2]
-             for reach, a in RELEASE_SPOTS]
-    if obstacles is not None:
-        for spot in spots:
-            if not obstacles.footprint_tree.query_ball_point(spot, clearance):
-                return spot
-    return spots[0]
+    footprint band within ``clearance``, else the one farthest from any; straight ahead without a map."""
+    spots = np.array([transform_points(body_pose, [[reach * np.cos(a), reach * np.sin(a), 0.0]])[0, :2]
+                      for reach, a in RELEASE_SPOTS])
+    if obstacles is None or len(obstacles.footprint_points) == 0:
+        return spots[0]
+    room = obstacles.footprint_tree.query(spots)[0]
+    clear = np.flatnonzero(room >= clearance)
+    return spots[clear[0]] if len(clear) else spots[int(np.argmax(room))]
 
 
 class Release(Skill):
