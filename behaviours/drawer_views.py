@@ -17,10 +17,6 @@ def detect_view(detector, capture, seed: int) -> DrawerView:
     return drawers_in_view(capture, detector.detect(capture), seed=seed)
 
 
-def _centre(box) -> np.ndarray:
-    return np.array([(box[0] + box[2]) / 2.0, (box[1] + box[3]) / 2.0])
-
-
 def log_view(recorder, path: str, capture, view: DrawerView) -> None:
     """The capture with drawer and handle boxes, a line for each matched handle and drawer, and the
     fitted fronts and pull axes of the drawers estimated from it."""
@@ -34,7 +30,7 @@ def log_view(recorder, path: str, capture, view: DrawerView) -> None:
     if view.matches:
         handles, drawers = view.handles, view.drawers
         recorder.lines(f"{path}/color/matches",
-                       [np.stack([_centre(handles[h].box), _centre(drawers[d].box)]) for h, d in view.matches],
+                       [np.array([handles[h].center, drawers[d].center]) for h, d in view.matches],
                        labels=[f"handle {h} - drawer {d}" for h, d in view.matches])
     log_drawers(recorder, f"world/drawers/{path.rsplit('/', 1)[-1]}", view.estimates)
 

@@ -10,7 +10,7 @@ from py_trees.common import Access, Status
 
 from behaviours import keys
 from behaviours.skill import Compute, Skill
-from perception.geometry import backproject, transform_points
+from perception.geometry import backproject, transform_points, unit
 from perception.viewpoints import inspection_pose
 
 
@@ -64,20 +64,31 @@ def inside_drawer(position: np.ndarray, drawer, opening: float, margin: float = 
     little behind it: within the front's width and height (its size around the handle, widened to its
     fitted outline where known) and between the open front and ``opening`` + 0.1 m behind it. A
     detection of something beside or below the drawer is not a sighting in it."""
-    axis = np.array([drawer.axis[0], drawer.axis[1], 0.0])
-    axis /= np.linalg.norm(axis)
+    axis = unit(np.array([drawer.axis[0], drawer.axis[1], 0.0]))
     across = np.array([-axis[1], axis[0], 0.0])
     handle = np.asarray(drawer.handle_position, dtype=float)
-    corners = np.array([[0.0, drawer.width / 2, drawer.height / 2], [0.0, -drawer.width / 2, -drawer.height / 2]])
-    sideways, heights = corners[:, 1], corners[:, 2]
+    sideways, heights = [-drawer.width / 2, drawer.width / 2], [-drawer.height / 2, drawer.height / 2]
     if drawer.front is not None:
         outline = np.asarray(drawer.front) - handle
-        sideways, heights = np.concatenate([sideways, outline @ across]), np.concatenate([heights, outline[:, 2]])
-    side_range, height_range = (sideways.min(), sideways.max()), (heights.min(), heights.max())
+        sideways, heights = [*sideways, *(outline @ across)], [*heights, *outline[:, 2]]
     offset = np.asarray(position, dtype=float) - (handle + opening * axis)
     return bool(-(opening + 0.1) - margin <= offset @ axis <= margin
-                and side_range[0] - margin <= offset @ across <= side_range[1] + margin
-                and height_range[0] - margin <= offset[2] <= height_range[1] + margin)
+                and min(sideways) - margin <= offset @ across <= max(sideways) + margin
+                and min(heights) - margin <= offset[2] <= max(heights) + margin)
+
+
+def look_sightings(capture, detections, drawer, opening: float) -> list[tuple[np.ndarray, float]]:
+    """(position, score) of each detection of one look that can be an object in the open drawer:
+    a box smaller than MAX_BOX_FRACTION of the picture, with depth, lying ``inside_drawer``."""
+    picture = capture.intrinsics.width * capture.intrinsics.height
+    sightings = []
+    for detection in detections:
+        if detection.area > MAX_BOX_FRACTION * picture:
+            continue
+        position = object_position(capture, detection.box)
+        if position is not None and inside_drawer(position, drawer, opening):
+            sightings.append((position, detection.score))
+    return sightings
 
 
 def agreeing_sightings(looks: list[list[tuple[np.ndarray, float]]], radius: float = AGREEMENT
@@ -89,9 +100,9 @@ def agreeing_sightings(looks: list[list[tuple[np.ndarray, float]]], radius: floa
     for anchor, _ in (sighting for look in looks for sighting in look):
         agreeing, score = [], 0.0
         for look in looks:
-            near = [(np.linalg.norm(p - anchor), p, s) for p, s in look if np.linalg.norm(p - anchor) <= radius]
-            if near:
-                _, position, look_score = min(near, key=lambda n: n[0])
+            gaps = [np.linalg.norm(p - anchor) for p, _ in look]
+            if gaps and min(gaps) <= radius:
+                position, look_score = look[int(np.argmin(gaps))]
                 agreeing.append(position)
                 score = max(score, look_score)
         if (len(agreeing), score) > best[:2]:
@@ -135,10 +146,7 @@ class InspectDrawer(Skill):
             capture = self.robot.capture_hand()
             detections = yield Compute(detector.detect, (capture.color, [query]), {"threshold": self.threshold})
             self._log(capture, detections, len(looks))
-            picture = capture.intrinsics.width * capture.intrinsics.height
-            positions = [(object_position(capture, d.box), d.score) for d in detections
-                         if (d.box[2] - d.box[0]) * (d.box[3] - d.box[1]) <= MAX_BOX_FRACTION * picture]
-            looks.append([(p, s) for p, s in positions if p is not None and inside_drawer(p, drawer, opening)])
+            looks.append((yield Compute(look_sightings, (capture, detections, drawer, opening))))
             agreeing, score = agreeing_sightings(looks)
         if len(agreeing) < needed:
             self.feedback_message = (f"no '{query}' in this drawer (at most {len(agreeing)} of {len(looks)} "

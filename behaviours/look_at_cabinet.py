@@ -21,12 +21,14 @@ centimetres (the walk plans with BODY_MARGIN, the fallback when no view keeps th
 
 def _plan_views(cabinet, scan, count: int):
     obstacles = ObstacleMap.from_scan(scan.points, exclude=cabinet.point_indices)
-    try:
-        candidates = plan_body_poses(cabinet.points, obstacles, radii=VIEW_RADII, per_ring=VIEWS_PER_RING,
-                                     margin=VIEW_MARGIN)
-    except NoBodyPoseError:
-        candidates = plan_body_poses(cabinet.points, obstacles, radii=VIEW_RADII, per_ring=VIEWS_PER_RING,
-                                     margin=BODY_MARGIN)
+    for margin in (VIEW_MARGIN, BODY_MARGIN):
+        try:
+            candidates = plan_body_poses(cabinet.points, obstacles, radii=VIEW_RADII, per_ring=VIEWS_PER_RING,
+                                         margin=margin)
+            break
+        except NoBodyPoseError:
+            if margin == BODY_MARGIN:
+                raise
     return [candidates[i].pose for i in plan_viewpoints(candidates, count)]
 
 

@@ -8,14 +8,13 @@ from behaviours import keys
 from behaviours.skill import CommandFailed, Compute, Skill, SkillFailure
 from perception.geometry import depth_to_points, frame_from_x_axis, make_pose, transform_points
 from perception.grasps import APPROACH_DISTANCE, TRUSTED_REGISTRATION, register_view
+from perception.joint_optimisation import approach_waypoints
 from perception.viewpoints import ViewpointError, hand_look_at
 from robot.interface import GRIPPER_MAX_OPENING, SPOT
 
-PREGRASP_BACKOFF = 0.12  # metres behind the grasp along its approach direction
 APPROACH_START = APPROACH_DISTANCE  # where the straight-in approach starts, and where a failed grasp backs off to
 LOOK_HEIGHT, LOOK_EXTENSION = 0.3, 0.25  # hand camera above the object's centroid, ahead of the shoulder (m)
 REGISTER_MARGIN = 0.03  # heights compared with the scan: the object's, and this much more each way (m)
-TRANSIT_STEP = 0.05  # the hand first changes height in front of the body when it must move more than this
 
 
 def offset_along_approach(pose: np.ndarray, distance: float) -> np.ndarray:
@@ -66,8 +65,8 @@ class GraspObject(Skill):
         retreat = offset_along_approach(grasp, -APPROACH_START)
         yield self.robot.set_gripper(min(GRIPPER_MAX_OPENING, choice.grasp_width))
         try:
-            yield self.robot.move_hand([*self._transit(retreat), retreat,
-                                        offset_along_approach(grasp, -PREGRASP_BACKOFF), grasp])
+            yield self.robot.move_hand([*approach_waypoints(self.robot.state().hand_pose, grasp,
+                                                            approach_distance=APPROACH_START), grasp])
             closed = yield self.robot.set_gripper(0.0)
             if not self.robot.state().holding:  # fingers closing on air push nothing: try the next grasp
                 self._give_up_grasp(choice)
@@ -94,16 +93,6 @@ class GraspObject(Skill):
         plan = self.read("plan")
         if plan is not None:
             plan.failed_pairs.update((body, choice.grasp_index) for body in range(len(plan.body_poses)))
-
-    def _transit(self, retreat: np.ndarray) -> list[np.ndarray]:
-        """Waypoints from the hand (stowed, in front of the body) to the approach's start: first up or
-        down to its height there, so the hand does not cut through the edge of the furniture."""
-        hand = self.robot.state().hand_pose
-        if abs(hand[2, 3] - retreat[2, 3]) < TRANSIT_STEP:
-            return []
-        level = retreat.copy()
-        level[:2, 3] = hand[:2, 3]
-        return [level]
 
     def _seen_offset(self, target, scan):
         """How far from its scan position the hand camera sees the object's neighbourhood (zero when
@@ -167,8 +156,9 @@ the object down, in order of preference; all within the arm's reach of the shoul
 def release_place(body_pose: np.ndarray, obstacles, clearance: float) -> np.ndarray:
     """The first of RELEASE_SPOTS around ``body_pose`` (floor-plane xy) with no obstacle of the scan's
     footprint band within ``clearance``, else the one farthest from any; straight ahead without a map."""
-    spots = np.array([transform_points(body_pose, [[reach * np.cos(a), reach * np.sin(a), 0.0]])[0, :2]
-                      for reach, a in RELEASE_SPOTS])
+    reach, bearing = np.array(RELEASE_SPOTS).T
+    local = np.column_stack([reach * np.cos(bearing), reach * np.sin(bearing), np.zeros(len(reach))])
+    spots = transform_points(body_pose, local)[:, :2]
     if obstacles is None or len(obstacles.footprint_points) == 0:
         return spots[0]
     room = obstacles.footprint_tree.query(spots)[0]

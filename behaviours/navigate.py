@@ -6,15 +6,11 @@ import numpy as np
 
 from behaviours import keys
 from behaviours.skill import CommandFailed, Compute, Skill, SkillFailure
-from perception.geometry import planar_pose, pose_distance, yaw_of
+from perception.geometry import planar_pose, pose_distance, wrap_angle, yaw_of
 from perception.path_planning import plan_path
 
 BACK_OFF = 0.2
 """Metres the body steps back the way it came after a walk stopped short (blocked, say)."""
-
-
-def _wrap(angle: float) -> float:
-    return float((angle + np.pi) % (2 * np.pi) - np.pi)
 
 
 def back_off_pose(path: list[np.ndarray], body_pose: np.ndarray, distance: float = BACK_OFF,
@@ -29,14 +25,14 @@ def back_off_pose(path: list[np.ndarray], body_pose: np.ndarray, distance: float
         segment = b - a
         length = float(np.linalg.norm(segment))
         if length < 1e-3:  # a turn on the spot
-            turn, turned = _wrap(yaw_of(after) - yaw_of(before)), _wrap(heading - yaw_of(before))
+            turn, turned = wrap_angle(yaw_of(after) - yaw_of(before)), wrap_angle(heading - yaw_of(before))
             if (np.linalg.norm(position - a) <= tolerance and abs(turn) > 1e-6
                     and turned * turn >= 0 and abs(turned) <= abs(turn) + np.radians(3.0)):
                 return planar_pose(a[0], a[1], yaw_of(before), body_pose[2, 3])
             continue
         along = float((position - a) @ segment / length)
         gap = float(np.linalg.norm(a + np.clip(along, 0.0, length) * segment / length - position))
-        if gap <= tolerance and abs(_wrap(heading - yaw_of(before))) <= np.radians(3.0):
+        if gap <= tolerance and abs(wrap_angle(heading - yaw_of(before))) <= np.radians(3.0):
             pose = np.array(body_pose, dtype=float)
             pose[:2, 3] -= min(distance, max(along, 0.0)) * segment / length
             return pose

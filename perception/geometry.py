@@ -30,6 +30,11 @@ def yaw_of(pose: np.ndarray) -> float:
     return float(np.arctan2(pose[1, 0], pose[0, 0]))
 
 
+def wrap_angle(angle: float) -> float:
+    """``angle`` (radians) wrapped to (-pi, pi]: the signed turn it amounts to, the short way round."""
+    return float(np.angle(np.exp(1j * angle)))
+
+
 def invert(pose: np.ndarray) -> np.ndarray:
     """Inverse of a rigid transform."""
     inverse = np.eye(4)

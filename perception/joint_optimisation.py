@@ -193,26 +193,41 @@ class HandBox:
     half_height: float = 0.035
 
 
-def hand_path(body_pose: np.ndarray, grasp_pose: np.ndarray, *, approach_distance: float = APPROACH_DISTANCE,
-              pregrasp: float = 0.12, stowed_hand=SPOT.stowed_hand, transit_step: float = 0.05,
-              step: float = 0.02) -> np.ndarray:
-    """Hand poses (N, 4, 4), at most ``step`` apart, of the way the fetch grasp moves the hand to a
-    grasp before its last ``pregrasp`` metres: from the stowed hand in front of the body (facing
-    forwards) first up or down to the height of the approach's start when that is more than
-    ``transit_step`` away, turning to the grasp's orientation on this first leg, across to the
-    approach's start, then straight in along the approach."""
+PREGRASP_BACKOFF = 0.12
+"""Metres behind the grasp along its approach where the hand slows for the last stretch in."""
+TRANSIT_STEP = 0.05
+"""The hand first changes height in front of the body when it must move more than this (m)."""
+
+
+def approach_waypoints(hand_pose: np.ndarray, grasp_pose: np.ndarray, *,
+                       approach_distance: float = APPROACH_DISTANCE, pregrasp: float = PREGRASP_BACKOFF,
+                       transit_step: float = TRANSIT_STEP) -> list[np.ndarray]:
+    """The hand's waypoints from ``hand_pose`` to just before a grasp, all in the grasp's orientation:
+    first up or down (where it is) to the height of the approach's start when that is more than
+    ``transit_step`` away, so the hand does not cut through the furniture's edge, then the approach's
+    start ``approach_distance`` back along the approach, then ``pregrasp`` back from the grasp."""
     grasp_pose = np.asarray(grasp_pose, dtype=float)
     approach = grasp_pose[:3, 0] / np.linalg.norm(grasp_pose[:3, 0])
     start = grasp_pose[:3, 3] - approach_distance * approach
+    positions = [start, grasp_pose[:3, 3] - pregrasp * approach]
+    if abs(hand_pose[2, 3] - start[2]) >= transit_step:
+        positions.insert(0, np.array([hand_pose[0, 3], hand_pose[1, 3], start[2]]))
+    waypoints = []
+    for position in positions:
+        waypoints.append(grasp_pose.copy())
+        waypoints[-1][:3, 3] = position
+    return waypoints
+
+
+def hand_path(body_pose: np.ndarray, grasp_pose: np.ndarray, *, stowed_hand=SPOT.stowed_hand,
+              step: float = 0.02, **approach) -> np.ndarray:
+    """Hand poses (N, 4, 4), at most ``step`` apart, of the way the fetch grasp moves the hand to a
+    grasp before its last ``pregrasp`` metres: from the stowed hand in front of the body (facing
+    forwards) along :func:`approach_waypoints` (whose keywords ``approach`` takes), turning to the
+    grasp's orientation on the first leg."""
     stowed = np.eye(4)
     stowed[:3, :3], stowed[:3, 3] = body_pose[:3, :3], body_pose[:3, :3] @ np.asarray(stowed_hand) + body_pose[:3, 3]
-    knots = [stowed]
-    if abs(stowed[2, 3] - start[2]) >= transit_step:
-        knots.append(grasp_pose.copy())
-        knots[-1][:3, 3] = (stowed[0, 3], stowed[1, 3], start[2])
-    for position in (start, grasp_pose[:3, 3] - pregrasp * approach):
-        knots.append(grasp_pose.copy())
-        knots[-1][:3, 3] = position
+    knots = [stowed, *approach_waypoints(stowed, grasp_pose, **approach)]
     poses = [stowed[None]]
     for a, b in zip(knots[:-1], knots[1:]):
         count = max(1, int(np.ceil(np.linalg.norm(b[:3, 3] - a[:3, 3]) / step)))

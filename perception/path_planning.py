@@ -21,7 +21,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from perception.body_planning import BODY_MARGIN, ObstacleMap, footprint_free
-from perception.geometry import planar_pose, yaw_of
+from perception.geometry import planar_pose, wrap_angle, yaw_of
 from robot.interface import SPOT, SpotGeometry
 
 MARGIN_COST = 5.0
@@ -136,7 +136,7 @@ class _Body:
 def _sweep_poses(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Planar poses (K, 3: x, y, yaw) from ``a`` to ``b`` (x, y, yaw), the way the body moves: position
     and heading linearly, the heading the short way round; at most SWEEP_STEP / SWEEP_ANGLE_STEP apart."""
-    turn = float(np.angle(np.exp(1j * (b[2] - a[2]))))
+    turn = wrap_angle(b[2] - a[2])
     count = max(1, int(np.ceil(max(np.linalg.norm(b[:2] - a[:2]) / SWEEP_STEP, abs(turn) / SWEEP_ANGLE_STEP))))
     fractions = np.linspace(0.0, 1.0, count + 1)
     return np.column_stack([a[0] + fractions * (b[0] - a[0]), a[1] + fractions * (b[1] - a[1]),
@@ -453,7 +453,7 @@ def _blocked_move(grid: OccupancyGrid, start_pose: np.ndarray, waypoints: list[n
     previous = start_pose
     for index, waypoint in enumerate(waypoints):
         if not _move_is_free(grid, previous, waypoint, first if index == 0 else body):
-            turn = np.degrees(np.angle(np.exp(1j * (yaw_of(waypoint) - yaw_of(previous)))))
+            turn = np.degrees(wrap_angle(yaw_of(waypoint) - yaw_of(previous)))
             what = (f"turning {turn:.0f} degrees at" if np.allclose(previous[:2, 3], waypoint[:2, 3])
                     else "walking from")
             return (f"no safe way to {np.round(waypoints[-1][:2, 3], 2).tolist()}: {what} "
@@ -473,7 +473,7 @@ def _turn_then_walk(corners: np.ndarray, height: float, start_pose: np.ndarray,
         if np.linalg.norm(step) < 1e-6:
             continue
         direction = float(np.arctan2(step[1], step[0]))
-        if abs(np.angle(np.exp(1j * (direction - heading)))) > 1e-3:
+        if abs(wrap_angle(direction - heading)) > 1e-3:
             waypoints.append(planar_pose(here[0], here[1], direction, height))  # turn on the spot
         elif waypoints:
             waypoints.pop()  # straight on: one walk to the farther corner
@@ -481,6 +481,6 @@ def _turn_then_walk(corners: np.ndarray, height: float, start_pose: np.ndarray,
         heading = direction
     if waypoints:
         waypoints.pop()  # the goal pose replaces the arrival at the last corner
-        if abs(np.angle(np.exp(1j * (yaw_of(goal_pose) - heading)))) > 1e-3:
+        if abs(wrap_angle(yaw_of(goal_pose) - heading)) > 1e-3:
             waypoints.append(planar_pose(corners[-1][0], corners[-1][1], heading, height))
     return waypoints + [np.asarray(goal_pose, dtype=float).copy()]

@@ -45,6 +45,12 @@ class ZeroShotDetection:
         x1, y1, x2, y2 = self.box
         return (0.5 * (x1 + x2), 0.5 * (y1 + y2))
 
+    @property
+    def area(self) -> float:
+        """Box area in square pixels."""
+        x1, y1, x2, y2 = self.box
+        return (x2 - x1) * (y2 - y1)
+
 
 @runtime_checkable
 class ZeroShotDetector(Protocol):

@@ -10,9 +10,10 @@ from py_trees.common import Status
 
 from behaviours import keys
 from behaviours.fetch_plan import Choice, FetchPlan
-from behaviours.manipulation import APPROACH_START, PREGRASP_BACKOFF, Carry, GraspObject, Release
+from behaviours.manipulation import APPROACH_START, Carry, GraspObject, Release
 from perception.body_planning import ObstacleMap
 from perception.geometry import make_pose, planar_pose
+from perception.joint_optimisation import PREGRASP_BACKOFF
 from perception.query import QueryMatch
 from robot.interface import SPOT, CameraIntrinsics, RgbdCapture
 from tests.fakes import FakeRobot, resources_for, tick_until_done

@@ -9,7 +9,6 @@ import pytest
 from missions.cli import main
 from missions.runner import RunOptions, run_mission
 from missions.simulation import simulated_site
-from perception.text_encoder import MiniLMEncoder
 from robot.sim.prescan import write_prescan
 from robot.sim.rooms import generate_room
 from robot.sim.spot import SimSpot
@@ -17,16 +16,6 @@ from robot.sim.world_model import Difficulty
 from tests.recordings import Recording
 
 EASY, MEDIUM = Difficulty.EASY, Difficulty.MEDIUM
-
-
-@pytest.fixture(scope="session")
-def encoder():
-    return MiniLMEncoder()
-
-
-@pytest.fixture(scope="session")
-def workdir(tmp_path_factory):
-    return tmp_path_factory.mktemp("fetch")
 
 
 def site_for(seed, workdir, encoder, **cell):

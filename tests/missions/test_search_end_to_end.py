@@ -9,20 +9,9 @@ import pytest
 from behaviours import keys
 from missions.runner import RunOptions, run_mission
 from missions.simulation import simulated_site
-from perception.text_encoder import MiniLMEncoder
 from robot.sim.cabinets import drawer_ground_truth
 from robot.sim.zero_shot import SimulatedZeroShotDetector
 from tests.recordings import Recording
-
-
-@pytest.fixture(scope="session")
-def encoder():
-    return MiniLMEncoder()
-
-
-@pytest.fixture(scope="session")
-def workdir(tmp_path_factory):
-    return tmp_path_factory.mktemp("search")
 
 
 def search(site, query, workdir, encoder, seed):

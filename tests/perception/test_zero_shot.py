@@ -170,6 +170,7 @@ def test_bad_settings_are_rejected(owlv2_dir, kwargs):
 
 def test_a_detection_checks_its_box_and_score_and_knows_its_centre():
     assert ZeroShotDetection(box=(10, 20, 30, 60), score=0.7, query="mug").center == (20.0, 40.0)
+    assert ZeroShotDetection(box=(10, 20, 30, 60), score=0.7, query="mug").area == 800.0
     with pytest.raises(ZeroShotInputError):
         ZeroShotDetection(box=(30, 20, 10, 60), score=0.7, query="mug")
     with pytest.raises(ZeroShotInputError):
