@@ -4,9 +4,10 @@ A grid of clearances (distance from each cell to the nearest footprint-band obst
 scan's edge) is searched with Dijkstra (scipy): cells closer than the body's half width plus the
 margin are blocked, cells where the body could not turn on the spot cost more. The cell path is cut
 to a few straight segments whose corners lie where the body can turn. The body walks forwards
-along each segment and turns on the spot between them; it steps straight out first (back, forth or
-sideways) when it stands too close to something to turn, and walks the last stretch straight in,
-forwards along the goal's heading or sideways into a gap too tight to turn in. Every turn and walk
+along each segment and turns on the spot between them; it first walks out keeping its heading (back,
+forth, sideways or a few legs of those) when it stands too close to something to turn, and walks the
+last stretch straight in: forwards along the goal's heading, sideways into a gap too tight to turn
+in, or backwards into a corridor whose room to turn lies ahead of the goal. Every turn and walk
 of the result is then checked against the footprint-band points with the body's rectangle grown
 by the margin, so the plan holds for the body, not just its centre line.
 """
@@ -283,27 +284,72 @@ _SIDEWAYS = (np.pi / 2, -np.pi / 2)
 """Spot also walks sideways: the directions of a strafe, from the heading."""
 
 
-def _leave_start(grid: OccupancyGrid, start_pose: np.ndarray, body: _Body,
-                 first: _Body) -> np.ndarray | None:
-    """Where to walk straight to first (back, forth or sideways, keeping the heading) when the body
-    stands too close to something to turn, say right after walking up to a table; None when it can
-    turn already or no such move within 1.5 m gets it there. ``first`` is the rectangle it keeps clear."""
+LEAVE_RADIUS, LEAVE_STEP = 2.0, 0.1
+"""How far (m) a body too close to turn looks, keeping its heading, for a place where it can turn, and
+the spacing (m) of the places it considers on the way."""
+
+
+def _leave_start(grid: OccupancyGrid, start_pose: np.ndarray, body: _Body, first: _Body) -> list[np.ndarray]:
+    """Waypoints that walk the body, keeping its heading (back, forth, sideways or a few legs of those),
+    from a start too close to something to turn, say right after walking up to a table, to the nearest
+    place within LEAVE_RADIUS where it can turn; empty when it can turn already or no such way exists.
+    ``first`` is the rectangle every leg keeps clear."""
     if _turnable(grid, start_pose[None, :2, 3], body)[0]:
-        return None
-    distances = np.arange(0.0, 1.51, 0.1)
-    for direction in (np.pi, 0.0, *_SIDEWAYS):  # reversing out is the usual way
-        line = _straight_line(start_pose, distances, direction)
-        ok = _free_prefix(grid, line, first) & _turnable(grid, line[:, :2], body)
-        if ok.any():
-            return _pose_of(line[int(np.argmax(ok))], start_pose)
-    return None
+        return []
+    from scipy.sparse.csgraph import dijkstra
+
+    places, free = _fixed_heading_places(grid, start_pose, first)
+    source = free.size // 2  # the lattice is centred on the start
+    free.flat[source] = True  # the body stands there; the first leg is checked from its exact pose
+    distance, previous = dijkstra(_grid_graph(free, np.ones(free.shape), LEAVE_STEP), directed=False,
+                                  indices=source, return_predecessors=True)
+    goals = free.ravel() & np.isfinite(distance) & _turnable(grid, places[:, :2], body)
+    goals[source] = False
+    if not goals.any():
+        return []
+    chain = [int(np.flatnonzero(goals)[np.argmin(distance[goals])])]
+    while chain[-1] != source:
+        chain.append(int(previous[chain[-1]]))
+    return [_pose_of(leg, start_pose) for leg in _straight_legs(grid, places[chain[::-1]], first)[1:]]
+
+
+def _fixed_heading_places(grid: OccupancyGrid, pose: np.ndarray, body: _Body) -> tuple[np.ndarray, np.ndarray]:
+    """Planar poses (N, 3) at ``pose``'s heading on a square lattice LEAVE_STEP apart centred on it and
+    aligned with its heading (so straight back, forth and sideways moves lie on it), reaching
+    LEAVE_RADIUS, and (n, n; N = n * n) whether the rectangle there is free and within that radius."""
+    reach = int(round(LEAVE_RADIUS / LEAVE_STEP))
+    offsets = LEAVE_STEP * np.arange(-reach, reach + 1)
+    dx, dy = np.meshgrid(offsets, offsets, indexing="ij")  # forwards, to the left
+    xy = pose[:2, 3] + np.column_stack([dx.ravel(), dy.ravel()]) @ pose[:2, :2].T
+    places = np.column_stack([xy, np.full(len(xy), yaw_of(pose))])
+    clearance = grid.clearance_at(xy)
+    free = clearance >= body.turn_clearance  # room for the rectangle at any heading: no check needed
+    check = ~free & (clearance >= body.half_width) & (np.hypot(dx, dy).ravel() <= LEAVE_RADIUS)
+    free[check] = _footprints_free(grid, places[check], body)
+    return places, free.reshape(dx.shape)
+
+
+def _straight_legs(grid: OccupancyGrid, path: np.ndarray, body: _Body) -> np.ndarray:
+    """The planar poses (K, 3) kept of ``path`` (N, 3, one heading) when each is joined by a straight
+    move, whose swept rectangle stays clear, to the farthest one along it; the first and last kept."""
+    kept, current = [0], 0
+    while current < len(path) - 1:
+        reach = current + 1
+        for later in range(len(path) - 1, current + 1, -1):
+            if _footprints_free(grid, _sweep_poses(path[current], path[later]), body).all():
+                reach = later
+                break
+        kept.append(reach)
+        current = reach
+    return path[kept]
 
 
 def _approach_starts(grid: OccupancyGrid, goal_pose: np.ndarray, distance: float, body: _Body,
                      count: int = 6) -> list[np.ndarray]:
     """Up to ``count`` places to start the straight walk in to the goal, best first. Forwards along
-    the goal's heading from ``distance`` behind it (up to 1 m farther, else nearer), or sideways from
-    beside it (into a gap too tight to turn in); places where the body can turn come first, the nearest
+    the goal's heading from ``distance`` behind it (up to 1 m farther, else nearer), sideways from
+    beside it (into a gap too tight to turn in), or backwards from ahead of it (a corridor whose only
+    room to turn lies the way the goal faces); places where the body can turn come first, the nearest
     of each kind first. Empty when ``distance`` is 0."""
     if distance <= 0:
         return []
@@ -311,6 +357,7 @@ def _approach_starts(grid: OccupancyGrid, goal_pose: np.ndarray, distance: float
     first = int(np.ceil(distance / 0.1 - 1e-9))
     lines = [(_straight_line(goal_pose, steps, np.pi), [*range(first, len(steps)), *range(first - 1, 0, -1)])]
     lines += [(_straight_line(goal_pose, np.arange(0.0, 2.01, 0.1), side), range(3, 21)) for side in _SIDEWAYS]
+    lines.append((_straight_line(goal_pose, np.arange(0.0, 2.01, 0.1), 0.0), range(3, 21)))
     turnable, other = [], []
     for line, order in lines:
         free, can_turn = _free_prefix(grid, line, body), _turnable(grid, line[:, :2], body)
@@ -321,21 +368,22 @@ def _approach_starts(grid: OccupancyGrid, goal_pose: np.ndarray, distance: float
 
 
 def _free_slide(local: np.ndarray, direction: float, body: _Body) -> float:
-    """How far the rectangle slides from the origin towards ``direction`` (pi: backwards, +-pi / 2:
-    sideways) before it meets one of the points ``local`` (P, 2, in its own frame)."""
+    """How far the rectangle slides from the origin towards ``direction`` (0: forwards, pi: backwards,
+    +-pi / 2: sideways) before it meets one of the points ``local`` (P, 2, in its own frame)."""
     x, y = local[:, 0], local[:, 1]
-    if np.isclose(abs(direction), np.pi):
-        gaps = -x[(np.abs(y) <= body.half_width) & (x < -body.half_length)] - body.half_length
-    else:
+    if np.isclose(np.cos(direction), 0.0):
         side = np.sign(direction)
         gaps = side * y[(np.abs(x) <= body.half_length) & (side * y > body.half_width)] - body.half_width
+    else:
+        ahead = np.sign(np.cos(direction))
+        gaps = ahead * x[(np.abs(y) <= body.half_width) & (ahead * x > body.half_length)] - body.half_length
     return float(gaps.min()) if len(gaps) else np.inf
 
 
 def stances_reachable(grid: OccupancyGrid, poses: np.ndarray, *, margin: float = BODY_MARGIN,
                       reach: float = 2.0, geometry: SpotGeometry = SPOT) -> np.ndarray:
     """(C,) whether the body can walk into each pose (C, 4, 4) as plan_path does: straight in, along
-    its heading (backwards from it) or sideways, from a place within ``reach`` metres where it can
+    its heading (forwards or backwards) or sideways, from a place within ``reach`` metres where it can
     turn; the rectangle grown by ``margin`` must slide there without meeting an obstacle point."""
     body = _Body.of(geometry, margin)
     poses = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
@@ -346,7 +394,7 @@ def stances_reachable(grid: OccupancyGrid, poses: np.ndarray, *, margin: float =
         delta = near - pose[:2, 3]
         cos, sin = pose[0, 0], pose[1, 0]
         local = np.column_stack([cos * delta[:, 0] + sin * delta[:, 1], -sin * delta[:, 0] + cos * delta[:, 1]])
-        for direction in (np.pi, *_SIDEWAYS):
+        for direction in (np.pi, *_SIDEWAYS, 0.0):
             slide = distances[distances <= _free_slide(local, direction, body)]
             if _turnable(grid, _straight_line(pose, slide, direction)[:, :2], body).any():
                 reachable[index] = True
@@ -434,18 +482,17 @@ def plan_path(
     extra = body.turn_clearance - body.half_width + _cell_slack(grid) if clearance is None else clearance
 
     leave = _leave_start(grid, start_pose, body, first)
-    turn_from = start_pose if leave is None else leave
+    turn_from = leave[-1] if leave else start_pose
     search = _Search.run(grid, turn_from[:2, 3], body, extra)
     failure = None
     for walk_to in [*_approach_starts(grid, goal_pose, final_approach, body), goal_pose]:
         corners = search.corners(turn_from[:2, 3], walk_to[:2, 3], body, extra)
         if corners is None:
             continue
-        waypoints = ([] if leave is None else [leave]) + _turn_then_walk(corners, float(goal_pose[2, 3]),
-                                                                         turn_from, walk_to)
+        waypoints = leave + _turn_then_walk(corners, float(goal_pose[2, 3]), turn_from, walk_to)
         if walk_to is not goal_pose:
             waypoints.append(goal_pose.copy())
-        failure = _blocked_move(grid, start_pose, waypoints, body, first, margin)
+        failure = _blocked_move(grid, start_pose, waypoints, body, first, max(1, len(leave)), margin)
         if failure is None:
             return waypoints
     if failure is None:
@@ -455,12 +502,13 @@ def plan_path(
 
 
 def _blocked_move(grid: OccupancyGrid, start_pose: np.ndarray, waypoints: list[np.ndarray], body: _Body,
-                  first: _Body, margin: float) -> str | None:
+                  first: _Body, first_moves: int, margin: float) -> str | None:
     """What blocks the first move whose swept rectangle holds an obstacle point, or None; the first
-    move is checked with the ``first`` rectangle, every later one with ``body``."""
+    ``first_moves`` moves (the way out of the start) are checked with the ``first`` rectangle, every
+    later one with ``body``."""
     previous = start_pose
     for index, waypoint in enumerate(waypoints):
-        if not _move_is_free(grid, previous, waypoint, first if index == 0 else body):
+        if not _move_is_free(grid, previous, waypoint, first if index < first_moves else body):
             turn = np.degrees(wrap_angle(yaw_of(waypoint) - yaw_of(previous)))
             what = (f"turning {turn:.0f} degrees at" if np.allclose(previous[:2, 3], waypoint[:2, 3])
                     else "walking from")

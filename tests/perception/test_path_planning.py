@@ -230,18 +230,49 @@ def test_a_stance_in_a_gap_too_tight_to_turn_in_is_walked_into_sideways():
     assert stances_reachable(OccupancyGrid.from_obstacles(gap), stance[None])[0]
 
 
-def test_stances_the_body_cannot_walk_into_are_found():
-    # A pen open only at its near end (y = 2), 0.9 m wide: the body can only back into it.
+def test_a_stance_facing_out_of_a_pen_is_backed_into():
+    # A pen open only at its near end (y = 2), 0.9 m wide: no turning inside it.
     pen = walled_room([((3.0, 2.0, 0.0), (3.05, 5.0, 1.0)), ((3.95, 2.0, 0.0), (4.0, 5.0, 1.0)),
                        ((3.0, 5.0, 0.0), (4.0, 5.05, 1.0))])
     grid = OccupancyGrid.from_obstacles(pen)
     facing_in, facing_out = planar_pose(3.5, 3.0, np.pi / 2, 0.52), planar_pose(3.5, 3.0, -np.pi / 2, 0.52)
 
-    assert stances_reachable(grid, np.stack([facing_in, facing_out])).tolist() == [True, False]
+    assert stances_reachable(grid, np.stack([facing_in, facing_out])).tolist() == [True, True]
     start = planar_pose(1.0, 1.0, 0.0, 0.52)
-    assert swept_points(pen, start, plan_path(start, facing_in, pen), BODY_MARGIN - 0.005) == 0
+    waypoints = plan_path(start, facing_out, pen)
+    walk_in = waypoints[-2]
+    assert np.allclose(walk_in[:3, :3], facing_out[:3, :3])  # no turn in the pen
+    assert walk_in[1, 3] < 2.0 - SPOT.body_length / 2  # from outside it, backwards
+    assert swept_points(pen, start, waypoints, BODY_MARGIN - 0.005) == 0
+
+
+def test_stances_the_body_cannot_walk_into_are_found():
+    # The arm of an L (x 3-4, y 3.5-5, closed at y = 5) opens into a 0.9 m wide corridor (y 2.6-3.5)
+    # that leads to the room only at x = 6: from the arm, no straight line reaches room to turn.
+    ell = walled_room([((2.95, 2.55, 0.0), (3.0, 5.05, 1.0)), ((4.0, 3.5, 0.0), (4.05, 5.05, 1.0)),
+                       ((3.0, 5.0, 0.0), (4.0, 5.05, 1.0)), ((3.0, 2.55, 0.0), (6.0, 2.6, 1.0)),
+                       ((4.0, 3.5, 0.0), (6.0, 3.55, 1.0))])
+    deep_in_arm = planar_pose(3.5, 4.3, np.pi / 2, 0.52)
+
+    assert not stances_reachable(OccupancyGrid.from_obstacles(ell), deep_in_arm[None])[0]
     with pytest.raises(NoPathError, match="no safe way"):
-        plan_path(start, facing_out, pen)
+        plan_path(planar_pose(1.0, 1.0, 0.0, 0.52), deep_in_arm, ell)
+
+
+def test_a_body_boxed_in_walks_out_in_legs_keeping_its_heading():
+    # A corridor 0.8 m wide (x 2.6-3.4) running north to a wall at y = 4.6, open to the east only
+    # over its last 1.6 m: no straight move from the start reaches room to turn.
+    corridor = walled_room([((2.5, 0.0, 0.0), (2.6, 4.7, 1.0)), ((3.4, 0.0, 0.0), (3.5, 3.0, 1.0)),
+                            ((2.5, 4.6, 0.0), (3.5, 4.7, 1.0))])
+    start = planar_pose(3.0, 2.5, np.pi / 2, 0.52)
+
+    waypoints = plan_path(start, planar_pose(5.5, 1.0, 0.0, 0.52), corridor)
+
+    out = [w for w in waypoints if np.isclose(yaw_of(w), np.pi / 2)]
+    assert len(out) >= 2, "north up the corridor, then sideways out of it"
+    assert out[-1][1, 3] > 3.0 + SPOT.body_length / 2, "past the end of the east wall"
+    assert out[-1][0, 3] > 3.3, "towards the opening"
+    assert swept_points(corridor, start, waypoints, 0.1 - 0.005) == 0
 
 
 def test_points_under_where_the_body_stands_are_dropped_so_it_can_walk_away():
