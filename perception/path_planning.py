@@ -7,7 +7,8 @@ to a few straight segments whose corners lie where the body can turn. The body w
 along each segment and turns on the spot between them; it first walks out keeping its heading (back,
 forth, sideways or a few legs of those) when it stands too close to something to turn, and walks the
 last stretch straight in: forwards along the goal's heading, sideways into a gap too tight to turn
-in, or backwards into a corridor whose room to turn lies ahead of the goal. Every turn and walk
+in, backwards into a corridor whose room to turn lies ahead of the goal, or, when none of those is
+free, along the way out of the goal keeping its heading, reversed. Every turn and walk
 of the result is then checked against the footprint-band points with the body's rectangle grown
 by the margin, so the plan holds for the body, not just its centre line.
 """
@@ -38,6 +39,10 @@ SWEEP_STEP, SWEEP_ANGLE_STEP = 0.1, 0.05
 
 _NEIGHBOURS = ((1, 0), (0, 1), (1, 1), (1, -1))
 """Half of the 8-neighbourhood: the graph is undirected."""
+
+_AXIS_NEIGHBOURS = ((1, 0), (0, 1))
+"""Half of the 4-neighbourhood: on a lattice aligned with the body, a step to one of these sweeps no more
+than the rectangles at its two ends (a diagonal step sweeps more)."""
 
 
 class NoPathError(ValueError):
@@ -192,14 +197,15 @@ def _footprint_slack(grid: OccupancyGrid, pose: np.ndarray, body: _Body, horizon
     return float(min(outside.min(), horizon))
 
 
-def _grid_graph(free: np.ndarray, cost: np.ndarray, resolution: float) -> csr_matrix:
-    """Sparse 8-connected graph over free cells; an edge weighs its length times its cells' mean cost."""
+def _grid_graph(free: np.ndarray, cost: np.ndarray, resolution: float, neighbours=_NEIGHBOURS) -> csr_matrix:
+    """Sparse graph over free cells, 8-connected unless ``neighbours`` says otherwise; an edge weighs its
+    length times its cells' mean cost."""
     from scipy.sparse import csr_matrix
 
     nx, ny = free.shape
     ix, iy = np.nonzero(free)
     sources, targets, weights = [], [], []
-    for dx, dy in _NEIGHBOURS:
+    for dx, dy in neighbours:
         jx, jy = ix + dx, iy + dy
         ok = (jx < nx) & (jy >= 0) & (jy < ny)
         ok[ok] = free[jx[ok], jy[ok]]
@@ -289,20 +295,19 @@ LEAVE_RADIUS, LEAVE_STEP = 2.0, 0.1
 the spacing (m) of the places it considers on the way."""
 
 
-def _leave_start(grid: OccupancyGrid, start_pose: np.ndarray, body: _Body, first: _Body) -> list[np.ndarray]:
-    """Waypoints that walk the body, keeping its heading (back, forth, sideways or a few legs of those),
-    from a start too close to something to turn, say right after walking up to a table, to the nearest
-    place within LEAVE_RADIUS where it can turn; empty when it can turn already or no such way exists.
-    ``first`` is the rectangle every leg keeps clear."""
-    if _turnable(grid, start_pose[None, :2, 3], body)[0]:
+def _way_to_turn(grid: OccupancyGrid, pose: np.ndarray, body: _Body, legs: _Body) -> list[np.ndarray]:
+    """Waypoints that walk the body, keeping ``pose``'s heading (back, forth, sideways or a few legs of
+    those), from ``pose`` to the nearest place within LEAVE_RADIUS where it can turn; empty when it can
+    turn there already or no such way exists. ``legs`` is the rectangle every leg keeps clear."""
+    if _turnable(grid, pose[None, :2, 3], body)[0]:
         return []
     from scipy.sparse.csgraph import dijkstra
 
-    places, free = _fixed_heading_places(grid, start_pose, first)
-    source = free.size // 2  # the lattice is centred on the start
+    places, free = _fixed_heading_places(grid, pose, legs)
+    source = free.size // 2  # the lattice is centred on the pose
     free.flat[source] = True  # the body stands there; the first leg is checked from its exact pose
-    distance, previous = dijkstra(_grid_graph(free, np.ones(free.shape), LEAVE_STEP), directed=False,
-                                  indices=source, return_predecessors=True)
+    graph = _grid_graph(free, np.ones(free.shape), LEAVE_STEP, _AXIS_NEIGHBOURS)
+    distance, previous = dijkstra(graph, directed=False, indices=source, return_predecessors=True)
     goals = free.ravel() & np.isfinite(distance) & _turnable(grid, places[:, :2], body)
     goals[source] = False
     if not goals.any():
@@ -310,7 +315,20 @@ def _leave_start(grid: OccupancyGrid, start_pose: np.ndarray, body: _Body, first
     chain = [int(np.flatnonzero(goals)[np.argmin(distance[goals])])]
     while chain[-1] != source:
         chain.append(int(previous[chain[-1]]))
-    return [_pose_of(leg, start_pose) for leg in _straight_legs(grid, places[chain[::-1]], first)[1:]]
+    return [_pose_of(leg, pose) for leg in _straight_legs(grid, places[chain[::-1]], legs)[1:]]
+
+
+def _ways_in(grid: OccupancyGrid, goal_pose: np.ndarray, final_approach: float, body: _Body):
+    """Candidate last stretches into the goal, best first, each a list of poses from where the body
+    arrives turned to the goal's heading to the goal itself: a straight walk in from one of the
+    approach starts, the goal itself (turning there), and last the way out of the goal keeping its
+    heading (a few legs to the nearest place to turn), walked backwards."""
+    for walk_to in _approach_starts(grid, goal_pose, final_approach, body):
+        yield [walk_to, goal_pose.copy()]
+    yield [goal_pose]
+    out = _way_to_turn(grid, goal_pose, body, body)
+    if out:
+        yield [*out[::-1], goal_pose.copy()]
 
 
 def _fixed_heading_places(grid: OccupancyGrid, pose: np.ndarray, body: _Body) -> tuple[np.ndarray, np.ndarray]:
@@ -481,17 +499,15 @@ def plan_path(
     first = bare.grown(max(0.0, min(margin, _footprint_slack(grid, start_pose, bare, horizon=margin) - 0.005)))
     extra = body.turn_clearance - body.half_width + _cell_slack(grid) if clearance is None else clearance
 
-    leave = _leave_start(grid, start_pose, body, first)
+    leave = _way_to_turn(grid, start_pose, body, first)
     turn_from = leave[-1] if leave else start_pose
     search = _Search.run(grid, turn_from[:2, 3], body, extra)
     failure = None
-    for walk_to in [*_approach_starts(grid, goal_pose, final_approach, body), goal_pose]:
-        corners = search.corners(turn_from[:2, 3], walk_to[:2, 3], body, extra)
+    for way_in in _ways_in(grid, goal_pose, final_approach, body):
+        corners = search.corners(turn_from[:2, 3], way_in[0][:2, 3], body, extra)
         if corners is None:
             continue
-        waypoints = leave + _turn_then_walk(corners, float(goal_pose[2, 3]), turn_from, walk_to)
-        if walk_to is not goal_pose:
-            waypoints.append(goal_pose.copy())
+        waypoints = leave + _turn_then_walk(corners, float(goal_pose[2, 3]), turn_from, way_in[0]) + way_in[1:]
         failure = _blocked_move(grid, start_pose, waypoints, body, first, max(1, len(leave)), margin)
         if failure is None:
             return waypoints

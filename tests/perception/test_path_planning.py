@@ -248,7 +248,7 @@ def test_a_stance_facing_out_of_a_pen_is_backed_into():
 
 def test_stances_the_body_cannot_walk_into_are_found():
     # The arm of an L (x 3-4, y 3.5-5, closed at y = 5) opens into a 0.9 m wide corridor (y 2.6-3.5)
-    # that leads to the room only at x = 6: from the arm, no straight line reaches room to turn.
+    # that leads to the room only at x = 6: the body, facing up the arm, fits neither the corridor nor a turn.
     ell = walled_room([((2.95, 2.55, 0.0), (3.0, 5.05, 1.0)), ((4.0, 3.5, 0.0), (4.05, 5.05, 1.0)),
                        ((3.0, 5.0, 0.0), (4.0, 5.05, 1.0)), ((3.0, 2.55, 0.0), (6.0, 2.6, 1.0)),
                        ((4.0, 3.5, 0.0), (6.0, 3.55, 1.0))])
@@ -259,11 +259,13 @@ def test_stances_the_body_cannot_walk_into_are_found():
         plan_path(planar_pose(1.0, 1.0, 0.0, 0.52), deep_in_arm, ell)
 
 
+BOXED_CORRIDOR = ((2.5, 0.0, 0.0), (2.6, 4.7, 1.0)), ((3.4, 0.0, 0.0), (3.5, 3.0, 1.0)), ((2.5, 4.6, 0.0), (3.5, 4.7, 1.0))
+"""A corridor 0.8 m wide (x 2.6-3.4) running north to a wall at y = 4.6, open to the east only over its
+last 1.6 m: from inside it, no straight move reaches room to turn."""
+
+
 def test_a_body_boxed_in_walks_out_in_legs_keeping_its_heading():
-    # A corridor 0.8 m wide (x 2.6-3.4) running north to a wall at y = 4.6, open to the east only
-    # over its last 1.6 m: no straight move from the start reaches room to turn.
-    corridor = walled_room([((2.5, 0.0, 0.0), (2.6, 4.7, 1.0)), ((3.4, 0.0, 0.0), (3.5, 3.0, 1.0)),
-                            ((2.5, 4.6, 0.0), (3.5, 4.7, 1.0))])
+    corridor = walled_room(list(BOXED_CORRIDOR))
     start = planar_pose(3.0, 2.5, np.pi / 2, 0.52)
 
     waypoints = plan_path(start, planar_pose(5.5, 1.0, 0.0, 0.52), corridor)
@@ -273,6 +275,18 @@ def test_a_body_boxed_in_walks_out_in_legs_keeping_its_heading():
     assert out[-1][1, 3] > 3.0 + SPOT.body_length / 2, "past the end of the east wall"
     assert out[-1][0, 3] > 3.3, "towards the opening"
     assert swept_points(corridor, start, waypoints, 0.1 - 0.005) == 0
+
+
+def test_a_goal_boxed_in_is_walked_into_along_its_way_out_reversed():
+    corridor = walled_room(list(BOXED_CORRIDOR))
+    start, goal = planar_pose(5.5, 1.0, 0.0, 0.52), planar_pose(3.0, 2.5, np.pi / 2, 0.52)
+
+    waypoints = plan_path(start, goal, corridor)
+
+    np.testing.assert_allclose(waypoints[-1], goal)
+    way_in = [w for w in waypoints if np.isclose(yaw_of(w), np.pi / 2)]
+    assert len(way_in) >= 3, "sideways into the corridor, then backwards down it"
+    assert swept_points(corridor, start, waypoints, BODY_MARGIN - 0.005) == 0
 
 
 def test_points_under_where_the_body_stands_are_dropped_so_it_can_walk_away():
