@@ -340,9 +340,10 @@ def _fixed_heading_places(grid: OccupancyGrid, pose: np.ndarray, body: _Body) ->
     dx, dy = np.meshgrid(offsets, offsets, indexing="ij")  # forwards, to the left
     xy = pose[:2, 3] + np.column_stack([dx.ravel(), dy.ravel()]) @ pose[:2, :2].T
     places = np.column_stack([xy, np.full(len(xy), yaw_of(pose))])
-    clearance = grid.clearance_at(xy)
+    clearance = grid.clearance_at(xy)  # a lower bound, up to two half cell diagonals under the distance
     free = clearance >= body.turn_clearance  # room for the rectangle at any heading: no check needed
-    check = ~free & (clearance >= body.half_width) & (np.hypot(dx, dy).ravel() <= LEAVE_RADIUS)
+    maybe = clearance + 2 * _cell_slack(grid) >= body.half_width
+    check = ~free & maybe & (np.hypot(dx, dy).ravel() <= LEAVE_RADIUS)
     free[check] = _footprints_free(grid, places[check], body)
     return places, free.reshape(dx.shape)
 
