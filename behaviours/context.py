@@ -24,6 +24,7 @@ class Workers:
         self._pool = concurrent.futures.ThreadPoolExecutor(max_workers, thread_name_prefix="skill")
         self._running = 0
         self._lock = threading.Lock()
+        self._idle = threading.Condition(self._lock)
         self.timings: dict[str, list[float]] = defaultdict(list)  # label -> wall seconds per job
 
     def submit(self, label: str, function: Callable[..., Any], *args: Any,
@@ -46,10 +47,17 @@ class Workers:
     def _done(self, _future: concurrent.futures.Future) -> None:
         with self._lock:
             self._running -= 1
+            if self._running == 0:
+                self._idle.notify_all()
 
     def busy(self) -> bool:
         with self._lock:
             return self._running > 0
+
+    def wait_idle(self, timeout: float) -> bool:
+        """Wait until no job is running, at most ``timeout`` seconds; True if none is."""
+        with self._lock:
+            return self._idle.wait_for(lambda: self._running == 0, timeout)
 
     def shutdown(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)

@@ -162,7 +162,9 @@ class Executive:
             time.sleep(self.period)  # real time: the robot moves on its own
             return
         if computing:
-            time.sleep(self.period)  # a job is computing: let robot time follow the wall clock
+            # a job is computing: robot time follows the wall clock, a period per tick, but a job done
+            # early does not leave the rest of the period idle
+            self.resources.workers.wait_idle(self.period)
             if self.resources.perception.wait_for_builds():
                 return  # it was loading a model: set-up, not mission time (as if loaded before the run)
         clock.advance(self.period)

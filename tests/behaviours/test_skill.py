@@ -2,7 +2,6 @@
 and preemption cancels what is running."""
 
 import threading
-import time
 
 import numpy as np
 import py_trees
@@ -145,9 +144,18 @@ def test_preemption_signals_a_running_job_to_stop():
     assert workers.busy()
     leaf.stop(Status.INVALID)
     assert stopped.wait(2.0)
-    deadline = time.monotonic() + 2.0
-    while workers.busy() and time.monotonic() < deadline:
-        time.sleep(0.01)
+    assert workers.wait_idle(2.0)
+    assert not workers.busy()
+    workers.shutdown()
+
+
+def test_waiting_for_the_workers_ends_when_their_last_job_does():
+    release = threading.Event()
+    workers = Workers()
+    workers.submit("blocked", release.wait, 5.0)
+    assert not workers.wait_idle(0.05), "the job is still running: the wait times out"
+    release.set()
+    assert workers.wait_idle(2.0)
     assert not workers.busy()
     workers.shutdown()
 
