@@ -6,7 +6,8 @@ the RobotCommandResponse status a Spot would answer (INVALID_REQUEST, UNSUPPORTE
 Each plan's ``start()`` then starts its simulator command and returns the
 :class:`robot.emulator.command_parts.Part` that reports on it.
 
-How the parts map to the simulator (poses resolved into the world once, when the command arrives):
+How the parts map to the simulator (poses resolved into the world once, when the command arrives, but
+those of an arm command in the body's frame):
 
 - stand / sit: no simulator motion; ``EmulatedSpot.standing`` changes, feedback after a delay. A
   stand asking for hip-height assist (in its MobilityParams) lets the simulated body crouch and pitch
@@ -18,7 +19,9 @@ How the parts map to the simulator (poses resolved into the world once, when the
 - safe_power_off: the motor power keeper switches the motors off (the robot sits);
 - arm_cartesian_command: SimSpot.move_hand through every point's tool pose, root frame odom, vision,
   body, flat_body or hand; wrist_tform_tool is honoured (the hand is the default tool, wrist <-
-  hand = 0.19557 m along x); the last point's time sets the duration. Force axes are unsupported;
+  hand = 0.19557 m along x); the last point's time sets the duration. In body or flat_body the poses
+  stay the body's (the hand keeps to the body as it walks, as a Spot's does); in the others they are
+  resolved into the world once. Force axes are unsupported;
 - named_arm_position_command: stow -> SimSpot.stow_arm, carry / ready -> SimSpot.move_hand to a
   fixed pose in front of the body;
 - arm_impedance_command: SimSpot.impedance with the desired-tool trajectory as hand poses,
@@ -43,7 +46,7 @@ from bosdyn.api import arm_command_pb2, robot_command_pb2
 from bosdyn.api.spot import robot_command_pb2 as spot_command_pb2
 from bosdyn.api.robot_state_pb2 import PowerState
 
-from perception.geometry import invert, make_pose
+from perception.geometry import invert, levelled, make_pose
 from robot.emulator.command_parts import (
     ARM,
     FULL_BODY,
@@ -315,6 +318,14 @@ def _cartesian(request, context: CommandContext) -> Plan:
     targets = _hand_targets(request.pose_trajectory_in_task, world_task, _tool_to_hand(request, what),
                             f"{what}.pose_trajectory_in_task")
     duration = _duration(request.pose_trajectory_in_task, context)
+    if request.root_frame_name in (BODY, FLAT_BODY):  # the hand keeps to the body as it walks
+        body_from_world = invert(context.frame(FLAT_BODY))
+        in_body = [body_from_world @ target for target in targets]
+
+        def start() -> Part:
+            hand_in_body = lambda: invert(levelled(context.sim.state().body_pose)) @ context.hand_now()  # noqa: E731
+            return CartesianPart(context.sim.move_hand(in_body, duration, in_body=True), in_body[-1], hand_in_body)
+        return Plan(ARM, None, start)
 
     def start() -> Part:
         return CartesianPart(context.sim.move_hand(targets, duration), targets[-1], context.hand_now)

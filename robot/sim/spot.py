@@ -136,21 +136,31 @@ class SimSpot:
 
         return self._start("walk", "body", motion)
 
-    def move_hand(self, poses: Sequence[np.ndarray], duration: float | None = None) -> CommandHandle:
-        """Move the tool centre point through ``poses``; ``duration`` defaults to Spot's arm speed."""
-        targets = [self._true_from_believed @ pose for pose in checked_poses(poses, "poses")]
+    def move_hand(self, poses: Sequence[np.ndarray], duration: float | None = None, *,
+                  in_body: bool = False) -> CommandHandle:
+        """Move the tool centre point through ``poses``; ``duration`` defaults to Spot's arm speed. With
+        ``in_body`` the poses are body <- hand and the hand keeps to them as the body walks, as Spot's
+        arm does for a Cartesian command in ``flat_body`` (a deployed arm held during a walk); a stowed
+        arm then leaves its stow along the straight line."""
+        poses = checked_poses(poses, "poses")
+        targets = list(poses) if in_body else [self._true_from_believed @ pose for pose in poses]
         if duration is not None:
             duration = checked_positive(duration, "duration")
 
         def motion() -> Motion | str:
-            knots = [self._physics.hand_pose, *targets]
+            body = self._physics.body_pose
+            start = invert(body) @ self._physics.hand_pose if in_body else self._physics.hand_pose
+            knots = [start, *targets]
             for i, target in enumerate(targets):
-                error = self._physics.arm.error(invert(self._physics.body_pose) @ target)
+                error = self._physics.arm.error(target if in_body else invert(body) @ target)
                 if error is not None:
                     return f"{error} (poses[{i}])"
             times = segment_times(knots, HAND_SPEED, HAND_TURN_SPEED)
             total = duration if duration is not None else max(MIN_ARM_DURATION, times[-1])
             times = times * (total / times[-1]) if times[-1] > 0 else np.linspace(0.0, total, len(knots))
+            if in_body:
+                return ArmMotion(self._physics, TimedPath(knots, times), POSITION_CONTROL,
+                                 lambda: self._physics.body_pose)
             return ArmMotion(self._physics, self._unstowing(TimedPath(knots, times)), POSITION_CONTROL, _map_frame)
 
         return self._start("move_hand", "arm", motion)

@@ -24,7 +24,7 @@ from bosdyn.util import seconds_to_duration
 from perception.geometry import invert
 from robot.arguments import checked_gains, checked_poses, checked_positive
 from robot.interface import GRIPPER_MAX_OPENING, SPOT_HAND_IN_HAND, ImpedanceCommand
-from robot.spot.frames import ODOM, planar, pose_to_proto
+from robot.spot.frames import BODY, ODOM, planar, pose_to_proto
 
 WALK_SPEED = 0.6  # m/s: how fast walk trajectories are timed (Spot walks up to 1.6 m/s)
 TURN_SPEED = 0.8  # rad/s
@@ -54,9 +54,13 @@ def knot_times(knots: Sequence[np.ndarray], speed: float, turn_speed: float) -> 
     return np.cumsum(durations)
 
 
-def walk_command(waypoints: Sequence[np.ndarray], body_pose: np.ndarray, odom_from_map: np.ndarray) -> Built:
+def walk_command(waypoints: Sequence[np.ndarray], body_pose: np.ndarray, odom_from_map: np.ndarray,
+                 hand_in_body: np.ndarray | None = None) -> Built:
     """An SE(2) body trajectory in odom through ``waypoints`` (their x, y and heading), timed at
-    walking speed from the current ``body_pose`` (map)."""
+    walking speed from the current ``body_pose`` (map). With ``hand_in_body`` (Spot's hand in
+    ``flat_body``: an arm out of its stow) the arm holds the hand there, in the body's frame, for the
+    walk (:func:`hold_hand_command`): a Cartesian command left in odom would keep the hand where it
+    was in the room while the body walks away."""
     goals = [odom_from_map @ pose for pose in checked_poses(waypoints, "waypoints")]
     times = knot_times([odom_from_map @ body_pose, *goals], WALK_SPEED, TURN_SPEED)[1:]
     final_x, final_y, final_yaw = planar(goals[-1])
@@ -69,7 +73,17 @@ def walk_command(waypoints: Sequence[np.ndarray], body_pose: np.ndarray, odom_fr
         point = trajectory.points.add()
         point.pose.position.x, point.pose.position.y, point.pose.angle = x, y, yaw
         point.time_since_reference.CopyFrom(seconds_to_duration(float(time)))
+    if hand_in_body is not None:
+        command = RobotCommandBuilder.build_synchro_command(command, hold_hand_command(hand_in_body, times[-1]))
     return Built(command, float(times[-1]))
+
+
+def hold_hand_command(hand_in_body: np.ndarray, duration: float) -> robot_command_pb2.RobotCommand:
+    """An arm Cartesian command that keeps Spot's hand at ``hand_in_body`` (flat_body <- hand) in the
+    body's frame, so it goes along with the body, for ``duration`` seconds and after."""
+    hold = checked_poses([hand_in_body], "hand_in_body")[0]
+    return RobotCommandBuilder.arm_cartesian_move_helper([pose_to_proto(hold)], [max(float(duration), MIN_SEGMENT)],
+                                                         BODY)
 
 
 def assisted_stand() -> robot_command_pb2.RobotCommand:

@@ -38,8 +38,9 @@ class Part(enum.Enum):
 
 
 def part_of(command: robot_command_pb2.RobotCommand) -> Part:
-    """The one part ``command`` drives (a hand motion whose stand assists it drives the arm); ValueError for
-    a synchronized command that drives several."""
+    """The one part ``command`` drives (a hand motion whose stand assists it drives the arm; a walk whose
+    arm holds the hand in the body's frame drives the body); ValueError for a synchronized command that
+    drives several otherwise."""
     if command.HasField("full_body_command"):
         return Part.FULL_BODY
     synchronized = command.synchronized_command
@@ -47,17 +48,21 @@ def part_of(command: robot_command_pb2.RobotCommand) -> Part:
                                       (Part.GRIPPER, "gripper_command")) if synchronized.HasField(field)]
     if parts == [Part.BODY, Part.ARM] and _assists_the_arm(synchronized.mobility_command):
         return Part.ARM
+    if parts == [Part.BODY, Part.ARM] and synchronized.mobility_command.HasField("se2_trajectory_request"):
+        return Part.BODY
     if len(parts) != 1:
         raise ValueError(f"a command must drive exactly one part of the robot, this one drives {len(parts)}")
     return parts[0]
 
 
 def parts_held(command: robot_command_pb2.RobotCommand) -> tuple[Part, ...]:
-    """Every part ``command`` takes from older commands: the one it drives, and the body of a hand motion
-    whose stand assists it (a walk still running is overridden)."""
+    """Every part ``command`` takes from older commands: the one it drives, the body of a hand motion
+    whose stand assists it (a walk still running is overridden) and the arm of a walk that holds the hand."""
     part = part_of(command)
     if part is Part.ARM and command.synchronized_command.HasField("mobility_command"):
         return (Part.ARM, Part.BODY)
+    if part is Part.BODY and command.synchronized_command.HasField("arm_command"):
+        return (Part.BODY, Part.ARM)
     return (part,)
 
 

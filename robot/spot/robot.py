@@ -115,9 +115,12 @@ class SpotRobot:
         return self._map_from_odom @ snapshot.odom_from_hand @ HAND_IN_SPOT_HAND
 
     def walk(self, waypoints: Sequence[np.ndarray]) -> CommandHandle:
-        """Walk the body through ``waypoints`` (x, y, heading; a trajectory in odom)."""
-        body = self._map_from_odom @ self._snapshot().odom_from_body
-        built = builders.walk_command(waypoints, body, self._odom_from_map)
+        """Walk the body through ``waypoints`` (x, y, heading; a trajectory in odom); an arm out of its stow
+        holds the hand where it is in the body's frame, so it goes along."""
+        snapshot = self._snapshot()
+        body = self._map_from_odom @ snapshot.odom_from_body
+        hand_in_body = None if snapshot.arm_stowed else invert(snapshot.odom_from_body) @ snapshot.odom_from_hand
+        built = builders.walk_command(waypoints, body, self._odom_from_map, hand_in_body)
         goal = np.asarray(waypoints[-1], dtype=float)  # map, checked by the builder
 
         def where() -> str:

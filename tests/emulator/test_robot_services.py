@@ -32,6 +32,7 @@ from robot.emulator.services.image import DEPTH_SCALE
 from robot.emulator.services.robot_state import BodyVelocity
 from robot.emulator.spot_state import BehaviorFault, EmulatedSpot
 from robot.interface import GRIPPER_MAX_OPENING
+from robot.spot import builders
 from robot.spot.builders import assisted_stand
 from robot.sim.body_meshes import BodyMeshes
 from robot.sim.fiducials import FIDUCIALS_FILE, DetectionNoise, eye_of, place_fiducial, read_fiducials, why_unseen
@@ -215,6 +216,27 @@ def test_arm_cartesian_move_puts_the_hand_where_asked(fast):
         stow_id = driver.commands.robot_command(RobotCommandBuilder.arm_stow_command())
         assert block_until_arm_arrives(driver.commands, stow_id, timeout_sec=5)
         assert robot_state(robot).manipulator_state.stow_state == ManipulatorState.STOWSTATE_STOWED
+
+
+def test_a_walk_that_holds_the_deployed_hand_in_the_body_frame_carries_it_along(fast):
+    emulator, robot = fast
+    spot = emulator.server.spot
+    with powered(robot) as driver:
+        blocking_stand(driver.commands, timeout_sec=5, update_frequency=50)
+        held = make_pose(Rotation.from_euler("y", 0.4).as_matrix(), (0.7, 0.0, 0.4))
+        assert block_until_arm_arrives(driver.commands, driver.commands.robot_command(hand_in_body_command(held)),
+                                       timeout_sec=5)
+        body = spot.odom_pose(spot.sim.true_body_pose())
+        goal = body @ make_pose(Rotation.from_euler("z", 0.4).as_matrix(), (0.6, 0.2, 0.0))
+        walk = builders.walk_command([goal], body, np.eye(4), hand_in_body=held).command
+        command_id = driver.commands.robot_command(walk, end_time_secs=time.time() + 10)
+        feedback_until(driver.commands, command_id,
+                       lambda r: mobility_feedback(r).se2_trajectory_feedback.status == SE2.STATUS_AT_GOAL,
+                       "the walk to reach its goal")
+        hand_in_body = invert(spot.sim.true_body_pose()) @ spot_hand(spot.sim.true_hand_pose())
+        np.testing.assert_allclose(hand_in_body, held, atol=1e-6)
+        assert arm_feedback(driver.commands.robot_command_feedback(command_id)).arm_cartesian_feedback.status \
+            == Cartesian.STATUS_TRAJECTORY_COMPLETE
 
 
 def test_a_tool_offset_moves_the_hand_behind_the_tool(fast):

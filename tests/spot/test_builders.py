@@ -38,6 +38,19 @@ def test_walk_is_an_odom_trajectory_through_every_waypoint_timed_from_the_body()
     assert request.trajectory.points[0].pose.position.x != pytest.approx(1.2)  # really moved into odom
 
 
+def test_a_walk_with_the_arm_out_holds_the_hand_in_the_body_frame_for_the_walk():
+    body, hand_in_body = np.eye(4), make_pose(translation=(0.7, 0.0, 0.4))
+    built = builders.walk_command([planar_pose(1.0, 0.0, 0.0)], body, ODOM_FROM_MAP, hand_in_body)
+
+    cartesian = built.command.synchronized_command.arm_command.arm_cartesian_command
+    assert cartesian.root_frame_name == "flat_body"
+    (point,) = cartesian.pose_trajectory_in_task.points
+    np.testing.assert_allclose(pose_from_proto(point.pose), hand_in_body, atol=1e-9)
+    assert duration_to_seconds(point.time_since_reference) == pytest.approx(built.duration)
+    assert part_of(built.command) is Part.BODY  # the walk's feedback tells how it went
+    assert parts_held(built.command) == (Part.BODY, Part.ARM)
+
+
 def test_walk_times_always_increase():
     body = planar_pose(1.0, 1.0, 0.0)
     built = builders.walk_command([body, body], body, np.eye(4))

@@ -44,6 +44,20 @@ def test_walk_reaches_its_goal_in_the_map(robot, spot_emulator):
     assert np.linalg.norm(truth[:2, 3] - goal[:2, 3]) < 0.05  # the real (simulated) robot is there too
 
 
+def test_a_walk_with_the_arm_out_keeps_the_hand_where_it_is_on_the_body(robot):
+    assert finish(robot.move_hand([in_front(robot, 0.7, 0.35)], duration=1.5)).status is CommandStatus.SUCCEEDED
+    before = robot.state()
+    hand_on_body = np.linalg.inv(before.body_pose) @ before.hand_pose
+    goal = before.body_pose @ planar_pose(0.5, 0.2, 0.3)
+
+    feedback = finish(robot.walk([goal]))
+
+    assert feedback.status is CommandStatus.SUCCEEDED, feedback.message
+    after = robot.state()
+    translation, rotation = pose_distance(np.linalg.inv(after.body_pose) @ after.hand_pose, hand_on_body)
+    assert translation < 0.01 and np.degrees(rotation) < 1.0 and not after.arm_stowed
+
+
 def test_hand_gripper_impedance_and_stow(robot):
     target = in_front(robot, 0.75, 0.1)
     feedback = finish(robot.move_hand([target], duration=1.5))
