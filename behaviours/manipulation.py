@@ -258,36 +258,88 @@ class GraspObject(Skill):
 
 CARRY_LIFT = 0.05
 """How far (m) a held object is lifted before it is brought back over the body to be stowed."""
+STOW_LEVER = 0.04
+"""Metres along the approach from the grasp to the object's centroid beyond which the arm is not stowed: the
+stowed hand points forward, so that lever turns the weight into a twist about the closing line, and Spot's pads
+(79 N each, patches of a few millimetres, robot.sim.grip_force) hold about 5 cm of it for a 0.5-0.8 kg object."""
+CARRY_CLEARANCE = 0.05
+"""Metres a held object carried with the arm out stays above the body with the stowed arm."""
 
 
-def over_the_body(body_pose: np.ndarray, hand_pose: np.ndarray) -> list[np.ndarray]:
+def stow_lever(grasp: np.ndarray, centroid: np.ndarray) -> float:
+    """The lever (m) the stowed arm gives a held object's weight about the closing line: how far its
+    ``centroid`` (map) lies along the approach of ``grasp`` (map), whatever the hand's roll."""
+    return abs(float((np.asarray(centroid, dtype=float) - grasp[:3, 3]) @ unit(grasp[:3, 0])))
+
+
+def lifted_lever(grasp: np.ndarray, centroid: np.ndarray) -> float:
+    """The lever (m) the weight of an object held at ``grasp`` (map) and centroid ``centroid`` has about the
+    closing line in the orientation it was grasped and lifted in."""
+    arm = np.asarray(centroid, dtype=float) - grasp[:3, 3]
+    return abs(float(np.cross(grasp[:3, 1], arm) @ np.array([0.0, 0.0, 1.0])))
+
+
+def over_the_body(body_pose: np.ndarray, hand_pose: np.ndarray, hang: float | None = None) -> list[np.ndarray]:
     """Hand poses (map) that bring a held object from ``hand_pose`` to above the stowed hand, in its grasp's
     orientation: up CARRY_LIFT (and at least to the stowed hand's height), then level to over the stowed hand.
     The stow is a joint-space move: from out over a table it sweeps the object down through the table's edge,
-    while above the body's own footprint (kept clear of the furniture) it comes straight down."""
+    while above the body's own footprint (kept clear of the furniture) it comes straight down. With ``hang``
+    (m the object reaches below the hand) the hand also rises until the object clears the body by
+    CARRY_CLEARANCE, for a carry with the arm out."""
     stowed = transform_points(body_pose, np.asarray(SPOT.stowed_hand, dtype=float)[None])[0]
     height = max(hand_pose[2, 3] + CARRY_LIFT, stowed[2])
+    if hang is not None:
+        top = body_pose[2, 3] + SPOT.top_height - SPOT.body_height
+        height = max(height, top + hang + CARRY_CLEARANCE)
     lifted, over = np.array(hand_pose, dtype=float), np.array(hand_pose, dtype=float)
     lifted[2, 3] = height
     over[:3, 3] = (stowed[0], stowed[1], height)
     return [lifted, over]
 
 
+def reach_from(grasp: np.ndarray, points: np.ndarray) -> float:
+    """How far (m) the object of ``points`` (map) held at ``grasp`` (map) reaches from the hand, however the
+    hand turns: the hand camera's grasp may replace the planned one (up to MAX_LIVE_TURN off it, a few
+    centimetres aside), so the distance bounds where the object is rather than follows one orientation."""
+    return float(np.max(np.linalg.norm(np.asarray(points, dtype=float) - grasp[:3, 3], axis=1)))
+
+
+def carry_hang(choice, target) -> float | None:
+    """How far (m) the object may reach below the hand (:func:`reach_from`) when the arm should carry it out
+    rather than stow it (the stow's lever, :func:`stow_lever`, over STOW_LEVER and over the lever it was lifted
+    with), else None; None also without the grasp or the object to judge by."""
+    if choice is None or target is None:
+        return None
+    grasp, centroid = np.asarray(choice.grasp_pose, dtype=float), np.asarray(target.centroid, dtype=float)
+    if stow_lever(grasp, centroid) <= max(STOW_LEVER, lifted_lever(grasp, centroid)):
+        return None
+    return reach_from(grasp, target.points)
+
+
 class Carry(Skill):
     """Bring the held object back over the body (:func:`over_the_body`; where a board above stops that, from
-    where the hand stopped), stow the arm with it and check it is still held."""
+    where the hand stopped), stow the arm with it and check it is still held. An object whose centroid lies
+    far along the grasp's approach (:func:`carry_hang`: a crate or a watering can held from above) is carried
+    with the arm out over the body in the orientation it was lifted in instead: the stowed hand points forward
+    and the pads would not hold its twist."""
 
-    def __init__(self, name: str = "carry"):
-        super().__init__(name)
+    INPUT_PORTS = {"choice": ports.optional(ports.CHOICE), "target": ports.optional(ports.TARGET)}
+
+    def __init__(self, name: str = "carry", *, choice_key: str = keys.CHOICE, target_key: str = keys.TARGET):
+        super().__init__(name, reads={"choice": choice_key, "target": target_key})
 
     def steps(self):
         state = self.robot.state()
+        hang = carry_hang(self.read("choice"), self.read("target"))
         try:
-            yield self.robot.move_hand(over_the_body(state.body_pose, state.hand_pose))
+            yield self.robot.move_hand(over_the_body(state.body_pose, state.hand_pose, hang))
         except CommandFailed:  # contact stopped the hand: stow from there
-            pass
+            hang = None
         if not self.robot.state().holding:
             raise SkillFailure("the object was dropped while bringing it back over the body")
+        if hang is not None:
+            self.feedback_message = "object carried over the body in its grasp's orientation (stowed, it would twist out)"
+            return
         yield self.robot.stow_arm()
         if not self.robot.state().holding:
             raise SkillFailure("the object was dropped while stowing the arm")
@@ -304,6 +356,10 @@ class StowArm(Skill):
         yield self.robot.stow_arm()
         self.feedback_message = "arm stowed"
 
+
+
+RELEASE_DROP = 0.03
+"""Metres above the floor the object's lowest point is let go from, when that puts the hand above ``height``."""
 
 
 def drop_spot(body_pose: np.ndarray, drop_reach: float) -> np.ndarray:
@@ -335,13 +391,16 @@ def release_place(body_pose: np.ndarray, obstacles, clearance: float, drop_reach
 
 class Release(Skill):
     """Put the object down near the front of the robot where the scan shows room for it (something
-    at the start may stand within the arm's reach), open the gripper and stow the arm."""
+    at the start may stand within the arm's reach), open the gripper and stow the arm. The hand comes down
+    to ``height`` above the floor, or higher where the object (its grasp and points, when known) reaches
+    farther below the hand, so it is let go RELEASE_DROP above the floor."""
 
-    INPUT_PORTS = {"obstacles": ports.OBSTACLES}
+    INPUT_PORTS = {"obstacles": ports.OBSTACLES, "choice": ports.optional(ports.CHOICE),
+                   "target": ports.optional(ports.TARGET)}
 
     def __init__(self, name: str = "release", *, drop_reach: float, height: float = 0.25, clearance: float = 0.3,
-                 obstacles_key: str = keys.OBSTACLES):
-        super().__init__(name, reads={"obstacles": obstacles_key})
+                 obstacles_key: str = keys.OBSTACLES, choice_key: str = keys.CHOICE, target_key: str = keys.TARGET):
+        super().__init__(name, reads={"obstacles": obstacles_key, "choice": choice_key, "target": target_key})
         self.drop_reach, self.height, self.clearance = drop_reach, height, clearance
 
     def steps(self):
@@ -352,7 +411,11 @@ class Release(Skill):
         place = release_place(body, self.read("obstacles"), self.clearance, self.drop_reach)
         floor_z = body[2, 3] - SPOT.body_height
         pointing_down = frame_from_x_axis([0.0, 0.0, -1.0], up=body[:3, 0])
-        hand = make_pose(pointing_down, (place[0], place[1], floor_z + self.height))
+        choice, target = self.read("choice"), self.read("target")
+        height = self.height
+        if choice is not None and target is not None:
+            height = max(height, reach_from(np.asarray(choice.grasp_pose, dtype=float), target.points) + RELEASE_DROP)
+        hand = make_pose(pointing_down, (place[0], place[1], floor_z + height))
         yield self.robot.move_hand([hand])
         yield self.robot.set_gripper(GRIPPER_MAX_OPENING)
         if self.robot.state().holding:

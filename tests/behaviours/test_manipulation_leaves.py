@@ -13,7 +13,8 @@ from behaviours import keys
 from behaviours.estimate_grasps import _scene_without
 from behaviours.fetch_plan import Choice, FetchPlan
 from behaviours.localize import OBSERVE_LOOKS, ObserveTarget
-from behaviours.manipulation import APPROACH_START, CARRY_LIFT, LIFT_OUT, Carry, GraspObject, Release
+from behaviours.manipulation import (APPROACH_START, CARRY_CLEARANCE, CARRY_LIFT, LIFT_OUT, RELEASE_DROP, Carry,
+                                     GraspObject, Release, stow_lever)
 from missions.settings import DEFAULTS
 from perception.body_planning import ObstacleMap
 from perception.geometry import make_pose, planar_pose
@@ -303,6 +304,47 @@ def test_carry_stows_from_where_a_board_above_stopped_the_hand():
     assert [name for name, _ in robot.calls][-1] == "stow_arm"
 
 
+def crate_held_from_above(centroid_below: float) -> tuple[Choice, SimpleNamespace]:
+    """A grasp from straight above on a rim 0.8 m up (closing along y), and an object 0.3 m wide whose
+    centroid lies ``centroid_below`` under the rim (its bottom twice as far), both on the blackboard."""
+    grasp = make_pose(np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]), (1.0, 0.0, 0.8))
+    points = box_points(np.random.default_rng(0), (0.3, 0.3, 2 * centroid_below), 2000,
+                        centre=(1.0, 0.0, 0.8 - centroid_below))
+    target = SimpleNamespace(points=points, centroid=points.mean(axis=0))
+    choice = Choice(0, 0, np.eye(4), grasp, 0.06, 1.0)
+    py_trees.blackboard.Blackboard.set(keys.CHOICE, choice)
+    py_trees.blackboard.Blackboard.set(keys.TARGET, target)
+    return choice, target
+
+
+def test_the_stow_lever_is_the_centroid_along_the_approach():
+    choice, target = crate_held_from_above(0.08)
+    assert stow_lever(choice.grasp_pose, target.centroid) == pytest.approx(0.08, abs=0.005)
+
+
+def test_carry_keeps_a_deep_object_held_from_above_out_over_the_body_instead_of_stowing():
+    choice, target = crate_held_from_above(0.08)
+    robot = standing_robot()
+    robot.state_now = replace(robot.state_now, holding=True, hand_pose=choice.grasp_pose)
+    leaf = Carry()
+    assert tick_until_done(leaf, resources_for(robot)) == Status.SUCCESS
+    assert [name for name, _ in robot.calls] == ["move_hand"], "not stowed: the stowed hand would twist it out"
+    lifted, over = robot.calls[0][1][0]
+    np.testing.assert_allclose(over[:3, :3], choice.grasp_pose[:3, :3]), "carried as it was lifted"
+    body_top = SPOT.top_height  # the body stands at its height above the floor at z = 0
+    lowest = over[2, 3] - np.max(np.linalg.norm(target.points - choice.grasp_pose[:3, 3], axis=1))
+    assert lowest >= body_top + CARRY_CLEARANCE - 1e-9, "the object clears the body"
+    assert "grasp's orientation" in leaf.feedback_message
+
+
+def test_carry_stows_an_object_held_near_its_centroid():
+    crate_held_from_above(0.02)
+    robot = standing_robot()
+    robot.state_now = replace(robot.state_now, holding=True)
+    assert tick_until_done(Carry(), resources_for(robot)) == Status.SUCCESS
+    assert [name for name, _ in robot.calls] == ["move_hand", "stow_arm"]
+
+
 def test_the_grasps_scene_leaves_out_a_patch_the_mask_missed_but_keeps_the_table_and_a_wall_beside():
     rng = np.random.default_rng(0)
     box, table = scanned_table_with_a_box(rng)
@@ -339,6 +381,17 @@ def test_release_puts_the_object_where_the_scan_shows_room_not_against_a_wall():
     hand = robot.calls[0][1][0][0]
     assert abs(hand[1, 3]) > 0.3, "off to one side of the wall's stretch"
     assert np.min(np.linalg.norm(wall[:, :2] - hand[:2, 3], axis=1)) >= 0.3
+
+
+def test_release_holds_a_tall_object_high_enough_to_clear_the_floor():
+    choice, target = crate_held_from_above(0.15)
+    robot = standing_robot()
+    robot.set_gripper(0.0)  # holding
+    robot.calls.clear()
+    assert tick_until_done(Release(drop_reach=DROP_REACH), resources_for(robot)) == Status.SUCCESS
+    hand = robot.calls[0][1][0][0]
+    reach = np.max(np.linalg.norm(target.points - choice.grasp_pose[:3, 3], axis=1))
+    assert hand[2, 3] == pytest.approx(reach + RELEASE_DROP), "let go just above the floor, not into it"
 
 
 def test_release_with_an_empty_gripper_fails():
