@@ -248,6 +248,16 @@ def entry_pose(body_pose: np.ndarray, above: np.ndarray, hand_height: float) -> 
     return poses[int(np.argmax(ok))] if ok.any() else np.array(above, dtype=float)
 
 
+def way_in(body_pose: np.ndarray, hand_pose: np.ndarray, entry: np.ndarray) -> list[np.ndarray]:
+    """The hand poses from ``hand_pose`` to ``entry``: straight up (or down) to the entry's height first where
+    the arm reaches that, then across to it. A straight line from the hand carried low before a drawer
+    higher up rises across the open front, and swept the held object into it (put-away, seed 126)."""
+    rise = np.array(hand_pose, dtype=float)
+    rise[2, 3] = entry[2, 3]
+    reached = arm_kinematics.solve_assisted(invert(body_pose) @ rise[None]).ok[0]
+    return [rise, entry] if reached else [entry]
+
+
 def placement_stand(drawer, opening: float, grasp_pose: np.ndarray, object_points: np.ndarray,
                     obstacles: ObstacleMap) -> np.ndarray:
     """The body pose standing on the floor of ``obstacles`` facing ``drawer`` (open ``opening`` m) at the
@@ -390,23 +400,25 @@ class PlaceInDrawer(Skill):
         return view, measured, spot
 
     def _put_down(self, placement: Placement, inside: DrawerInside, grasp_width: float):
-        """Carry the object in over the drawer, lower it, let go and take the hand out straight up; the
-        height (m) of the object's bottom over the drawer's bottom where it was let go."""
+        """Carry the object in over the drawer (:func:`way_in`), lower it, let go and take the hand out straight
+        up; the height (m) of the object's bottom over the drawer's bottom where it was let go."""
         state = self.robot.state()
         entry = yield Compute(entry_pose, (state.body_pose, placement.above, float(state.hand_pose[2, 3])))
-        yield self.robot.move_hand([entry, placement.above])
+        way = yield Compute(way_in, (state.body_pose, state.hand_pose, entry))
+        yield self.robot.move_hand([*way, placement.above])
         drop = float(placement.above[2, 3] - placement.down[2, 3])
         lower = ImpedanceCommand(trajectory=(placement.above, placement.down), stiffness=LOWER_STIFFNESS,
                                  damping=LOWER_DAMPING, duration=max(1.0, drop / LOWER_SPEED), max_force=LOWER_FORCE)
+        stopped = "reached the lowering's end"
         try:
             yield self.robot.impedance(lower)
-        except CommandFailed:  # stalled on contact: where the hand stopped decides
-            pass
+        except CommandFailed as stall:  # stalled on contact: where the hand stopped decides
+            stopped = stall.reason
         over = float(self.robot.state().hand_pose[2, 3]) - placement.hand_over_bottom - inside.bottom_centre[2]
         if over > inside.depth - RIM_TOLERANCE:  # the object's bottom is still over the walls' top
             yield self.robot.move_hand([placement.above])
             raise SkillFailure(f"the object met something {over:.2f} m above the drawer's bottom, "
-                               "over the drawer's walls: not released")
+                               f"over the drawer's walls ({stopped}): not released")
         yield self.robot.set_gripper(min(GRIPPER_MAX_OPENING, grasp_width + RELEASE_GAP))
         if self.robot.state().holding:
             raise SkillFailure("the gripper opened but still reports holding")
@@ -418,12 +430,12 @@ class PlaceInDrawer(Skill):
     def _look(self, drawer, opening: float, inside: DrawerInside, spot: np.ndarray | None = None,
               reach: float = 0.0):
         """Hold the hand camera over the drawer (:func:`look_pose`) and measure what stands on its bottom, its
-        level farther than ``reach`` from ``spot`` where given (:func:`drawer_view`)."""
+        level under the handle and farther than ``reach`` from ``spot`` where given (:func:`drawer_view`)."""
         yield self.robot.move_hand([look_pose(drawer, opening)])
         capture = yield Compute(self.robot.capture_hand)
         self.recorder.camera("world/hand_camera", capture.intrinsics, capture.camera_pose)
         self.recorder.depth("world/hand_camera/depth", capture.depth)
-        view = yield Compute(drawer_view, (capture, inside, spot, reach))
+        view = yield Compute(drawer_view, (capture, inside, spot, reach, float(drawer.handle_position[2])))
         if len(view.blocked):
             self.recorder.points("world/drawer_blocked", view.blocked, colors=[255, 140, 0], radii=0.01)
         return view

@@ -92,12 +92,19 @@ def levelled_about(correction: np.ndarray, pivot: np.ndarray) -> np.ndarray:
     return level
 
 
-def register_captures(captures, scan_points: np.ndarray, body_pose: np.ndarray,
-                      gates: Gates) -> tuple[Registration, np.ndarray, str | None]:
-    """ICP of the depth of ``captures`` (camera poses in the robot's map) onto ``scan_points``,
-    the centre of the registered points, and why not to apply it (None: apply it; the correction is
-    judged where it moves the body). Points beyond the scan's extent are left out: nothing there to match."""
-    clouds = [transform_points(c.camera_pose, depth_to_points(c.intrinsics, c.depth)[0]) for c in captures]
+def far_points(capture, near: float) -> np.ndarray:
+    """The map points of ``capture``'s depth farther than ``near`` metres from the camera."""
+    points = depth_to_points(capture.intrinsics, capture.depth)[0]
+    return transform_points(capture.camera_pose, points[np.linalg.norm(points, axis=1) > near])
+
+
+def register_captures(captures, scan_points: np.ndarray, body_pose: np.ndarray, gates: Gates,
+                      near: float = 0.0) -> tuple[Registration, np.ndarray, str | None]:
+    """ICP of the depth of ``captures`` (camera poses in the robot's map) farther than ``near`` from the
+    camera onto ``scan_points``, the centre of the registered points, and why not to apply it (None: apply
+    it; the correction is judged where it moves the body). Points beyond the scan's extent are left out:
+    nothing there to match."""
+    clouds = [far_points(c, near) for c in captures]
     live = np.concatenate(clouds) if clouds else np.zeros((0, 3))
     low, high = scan_points[:, :2].min(axis=0), scan_points[:, :2].max(axis=0)
     live = live[np.all((live[:, :2] >= low) & (live[:, :2] <= high), axis=1)]  # the scan shows nothing beyond
@@ -108,7 +115,9 @@ def register_captures(captures, scan_points: np.ndarray, body_pose: np.ndarray,
 
 class Relocalise(Skill):
     """Looks around with the hand camera, registers the depth onto the scan and corrects the robot's
-    map frame when the gates allow; writes a :class:`Relocalisation` under ``report_key``.
+    map frame when the gates allow; writes a :class:`Relocalisation` under ``report_key``. Depth nearer
+    than ``near`` metres to the camera is left out: an object held in the hand, and the mixed pixels at its
+    edge, are no part of the scan.
 
     It succeeds whether or not the correction was applied: a refused correction leaves the robot as
     localised as it was before the leaf ran, so the mission goes on exactly as it would without it.
@@ -118,10 +127,13 @@ class Relocalise(Skill):
     INPUT_PORTS = {"scan": ports.SCAN}
     OUTPUT_PORTS = {"report": ports.RELOCALISATION}
 
-    def __init__(self, name: str = "re-localise", *, gates: Gates, looks=None,
+    def __init__(self, name: str = "re-localise", *, gates: Gates, looks=None, near: float = 0.0,
                  scan_key: str = keys.SCAN, report_key: str = keys.RELOCALISATION):
         super().__init__(name, reads={"scan": scan_key}, writes={"report": report_key})
-        self.looks, self.gates = None if looks is None else tuple(looks), gates  # None: LOOKS
+        if not 0.0 <= near < 1.0:
+            raise ValueError(f"near: expected the metres from the camera within which depth is left out, "
+                             f"in [0, 1), got {near!r}")
+        self.looks, self.gates, self.near = None if looks is None else tuple(looks), gates, near  # None: LOOKS
 
     def steps(self):
         scan = self.require("scan")
@@ -138,7 +150,8 @@ class Relocalise(Skill):
             yield self.robot.stow_arm()
         except CommandFailed as failure:
             notes.append(f"stow failed ({failure.reason})")
-        registration, centre, reason = yield Compute(register_captures, (captures, scan.points, body, self.gates))
+        registration, centre, reason = yield Compute(register_captures, (captures, scan.points, body, self.gates,
+                                                                          self.near))
         applied = reason is None
         correction = levelled_about(registration.correction, centre)
         if applied:

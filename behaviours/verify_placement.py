@@ -82,14 +82,15 @@ def points_over(capture, inside) -> np.ndarray:
     return points[keep]
 
 
-def drawer_view(capture, inside, spot: np.ndarray | None = None, reach: float = 0.0) -> DrawerView:
+def drawer_view(capture, inside, spot: np.ndarray | None = None, reach: float = 0.0,
+                ceiling: float = np.inf) -> DrawerView:
     """What ``capture`` shows of ``inside`` and around it: the :func:`view_of` its points over the window, the
-    bottom's level measured farther than ``reach`` from ``spot`` (x, y; where an object was let go: its top
-    is no bottom) where one is given."""
+    bottom's level measured under ``ceiling`` (m; the handle's height: see :func:`bottom_of`) and farther than
+    ``reach`` from ``spot`` (x, y; where an object was let go: its top is no bottom) where one is given."""
     window = widened(inside)
     points = points_over(capture, window)
     away = points if spot is None else points[np.linalg.norm(points[:, :2] - np.asarray(spot)[:2], axis=1) > reach]
-    return view_of(points, window, bottom_of(away, window))
+    return view_of(points, window, bottom_of(away, window, ceiling))
 
 
 def bottom_level(heights: np.ndarray) -> float:
@@ -98,14 +99,16 @@ def bottom_level(heights: np.ndarray) -> float:
     return densest_layer(heights, max(1, int(np.ceil(np.ptp(heights) / (CLEAR / 2)))), CLEAR)
 
 
-def bottom_of(points: np.ndarray, window) -> float:
+def bottom_of(points: np.ndarray, window, ceiling: float = np.inf) -> float:
     """The :func:`bottom_level` of ``points`` from BAND under ``window``'s estimated bottom up to its walls'
-    estimated top."""
+    estimated top or ``ceiling``, the lower. A drawer's bottom lies under its handle (the handle is on the
+    front, the bottom inside the front's lower edge): with the held object hiding most of a look, the walls'
+    tops were the densest layer under a front fitted over the fronts below (put-away, seed 129)."""
     low = window.bottom_centre[2]
-    near = points[(points[:, 2] >= low - BAND) & (points[:, 2] <= low + window.depth)]
+    near = points[(points[:, 2] >= low - BAND) & (points[:, 2] <= min(low + window.depth, ceiling))]
     if len(near) < MIN_POINTS:
-        raise SkillFailure(f"the look into the drawer measured {len(near)} points between its bottom's and its "
-                           f"walls' estimated heights, fewer than the {MIN_POINTS} its bottom needs")
+        raise SkillFailure(f"the look into the drawer measured {len(near)} points between its bottom's estimated "
+                           f"height and its walls' top or handle, fewer than the {MIN_POINTS} its bottom needs")
     return bottom_level(near[:, 2])
 
 

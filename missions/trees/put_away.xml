@@ -52,13 +52,17 @@
           </Sequence>
         </RetryUntilSuccessful>
         <Carry/>
-        <!-- straight to where the object goes in, planned clear of the open drawer. No re-localisation on
-             the way: the held object fills the hand camera's looks (a 14 cm correction, all of it wrong,
-             put an object on what lay in the drawer); the drawer was measured at the pull in a map
-             corrected there, and the map is corrected again at the object -->
+        <!-- straight to where the object goes in, planned clear of the open drawer, and there, with recovery,
+             re-localised and the few centimetres walked: the walk back turned the heading 2-2.7 degrees off (5 cm
+             at the drawer; dev seeds 122, 126). The drawer was measured at the pull in a map corrected there. The
+             held object fills the lower half of each look, 0.15-0.3 m from the camera, and the open drawer ahead
+             is no part of the scan: the depth within 0.5 m of the camera is left out (with it, a 14 cm correction,
+             all of it wrong, once put an object on what lay in the drawer) -->
         <PlanPlacementStand stand="{fetch/body_goal}"/>
         <SubTree ID="WalkWithTimeout" name="back" timeout="return to drawer timeout" walk="return to drawer"
                  goal="{fetch/body_goal}" duration="{fetch.walk_timeout_s}"/>
+        <Relocalise name="re-localise at the drawer" gates="{relocalisation.gates}" near="0.5" _recovery="only"/>
+        <Navigate name="correct the placement stand" goal="{fetch/body_goal}" shortcut="0.2" _recovery="only"/>
         <!-- the hand camera looks into the drawer before and after the release: the object goes where the look
              saw room, and the placement fails (honestly, the drawer left open) when the object is not seen
              lying on the bottom afterwards: the fingers opening says nothing of where it fell -->

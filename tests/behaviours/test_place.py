@@ -13,7 +13,7 @@ from behaviours.fetch_plan import Choice
 from behaviours.open_drawer import CloseDrawer
 from behaviours.place import (ENTRY_HEIGHT, MIN_ROOM, PLACE_STAND_OFFS, SET_DOWN, DrawerFitsObject, DrawerInside,
                               PlaceInDrawer, PlanPlacementStand, drawer_inside, entry_pose, free_spot, object_extent,
-                              plan_placement)
+                              plan_placement, way_in)
 from behaviours.skill import SkillFailure
 from behaviours.verify_placement import WINDOW, view_of, widened
 from perception import arm_kinematics
@@ -375,3 +375,14 @@ def test_the_hand_comes_in_over_the_drawer_as_high_as_the_arm_reaches_there():
     np.testing.assert_allclose(entry[:2, 3], above[:2, 3])
     reachable = make_pose(translation=(0.8, 0.0, 0.2))
     assert entry_pose(body, reachable, hand_height=0.7)[2, 3] == pytest.approx(0.7)  # within reach: as high as the hand
+
+
+def test_the_hand_carried_low_rises_to_the_entrys_height_before_it_goes_across_to_it():
+    body = make_pose(translation=(0.0, 0.0, SPOT.body_height))
+    hand = make_pose(translation=(0.55, 0.0, 0.78))  # carried, under a drawer's front 0.9 m up
+    entry = make_pose(translation=(0.95, 0.0, 1.1))
+    rise, last = way_in(body, hand, entry)
+    np.testing.assert_allclose(rise[:3, 3], (0.55, 0.0, 1.1))  # straight up first: over the open front
+    np.testing.assert_allclose(last, entry)
+    out_of_reach = make_pose(translation=(0.95, 0.0, 2.5))
+    assert len(way_in(body, hand, out_of_reach)) == 1  # no rise the arm cannot hold: straight to it

@@ -11,11 +11,11 @@ from scipy.spatial.transform import Rotation
 from py_trees.common import Status
 
 from behaviours import keys
-from behaviours.relocalise import LOOKS, Relocalise, levelled_about
+from behaviours.relocalise import LOOKS, Relocalise, far_points, levelled_about
 from missions.settings import DEFAULTS
 from perception.geometry import depth_to_points, make_pose, planar_pose, pose_distance, transform_points
 from perception.scan import Scan
-from robot.interface import SPOT
+from robot.interface import SPOT, CameraIntrinsics, RgbdCapture
 from robot.sim.spot import SimSpot
 from robot.sim.world_model import Body, Category
 from tests.fakes import resources_for, tick_until_done
@@ -120,3 +120,16 @@ def test_a_correction_within_icps_own_error_is_not_applied(world_and_scan):
     report = leaf.board.get(keys.RELOCALISATION)
     assert status is Status.SUCCESS and not report.applied and "within ICP's own error" in report.reason
     assert np.allclose(robot.true_from_believed, np.linalg.inv(error))
+
+
+def test_depth_nearer_than_near_to_the_camera_is_left_out():
+    depth = np.full((120, 160), 2.0, np.float32)
+    depth[60:] = 0.2  # the lower half: an object held in the hand
+    intrinsics = CameraIntrinsics(100.0, 100.0, 80.0, 60.0, 160, 120)
+    capture = RgbdCapture(np.zeros((120, 160, 3), np.uint8), depth, intrinsics, make_pose(translation=(1.0, 2.0, 0.5)),
+                          0.0)
+    far = far_points(capture, near=0.5)
+    assert len(far) == 60 * 160 and len(far_points(capture, near=0.0)) == 120 * 160
+    assert np.all(np.linalg.norm(far - (1.0, 2.0, 0.5), axis=1) > 1.9)
+    with pytest.raises(ValueError, match="near"):
+        Relocalise(gates=DEFAULTS.relocalisation.gates(), near=-0.1)

@@ -48,8 +48,16 @@ def test_the_bottom_is_measured_and_only_what_is_off_its_level_blocks_cells():
 
 
 def test_a_look_that_saw_too_little_of_the_bottom_says_so():
-    with pytest.raises(SkillFailure, match="measured 10 points between its bottom.s and its walls. estimated heights"):
+    with pytest.raises(SkillFailure, match="measured 10 points between its bottom.s estimated height and its walls"):
         view(bottom(10))
+
+
+def test_the_bottom_is_measured_under_the_handle_not_on_the_walls_tops_above_it():
+    low = INSIDE.bottom_centre[2]
+    walls = np.vstack([block((1.0, y), 0.12, 0.12, count=1500) for y in (-0.22, 0.22)])  # their tops, seen more
+    points = np.vstack([bottom(500), walls])
+    assert bottom_of(points, WINDOW_OF_INSIDE) == pytest.approx(low + 0.12)
+    assert bottom_of(points, WINDOW_OF_INSIDE, ceiling=low + 0.08) == pytest.approx(low, abs=0.003)
 
 
 def test_the_look_counts_the_points_over_the_inside_widened_by_the_window():
