@@ -16,7 +16,7 @@ import numpy as np
 
 from behaviours import keys, ports
 from behaviours.skill import CommandFailed, Compute, Skill
-from perception.geometry import depth_to_points, levelled, make_pose, transform_points
+from perception.geometry import depth_to_points, invert, levelled, make_pose, transform_points
 from perception.registration import Registration, judge, register_to_scan
 
 @functools.cache
@@ -117,7 +117,8 @@ class Relocalise(Skill):
     """Looks around with the hand camera, registers the depth onto the scan and corrects the robot's
     map frame when the gates allow; writes a :class:`Relocalisation` under ``report_key``. Depth nearer
     than ``near`` metres to the camera is left out: an object held in the hand, and the mixed pixels at its
-    edge, are no part of the scan.
+    edge, are no part of the scan. After the looks the arm is stowed, or, carrying an object out of the
+    stow, brought back to where it held it: the stow would twist such an object out of the fingers.
 
     It succeeds whether or not the correction was applied: a refused correction leaves the robot as
     localised as it was before the leaf ran, so the mission goes on exactly as it would without it.
@@ -137,7 +138,9 @@ class Relocalise(Skill):
 
     def steps(self):
         scan = self.require("scan")
-        body = self.robot.state().body_pose
+        state = self.robot.state()
+        body = state.body_pose
+        carried = None if state.arm_stowed or not state.holding else invert(body) @ state.hand_pose
         captures, notes = [], []
         for index, look in enumerate(self.looks or localisation_looks()):
             try:
@@ -147,9 +150,12 @@ class Relocalise(Skill):
                 continue
             captures.append((yield Compute(self.robot.capture_hand)))
         try:
-            yield self.robot.stow_arm()
+            if carried is None:
+                yield self.robot.stow_arm()
+            else:
+                yield self.robot.move_hand([body @ carried])
         except CommandFailed as failure:
-            notes.append(f"stow failed ({failure.reason})")
+            notes.append(f"{'stow' if carried is None else 'return to the carry'} failed ({failure.reason})")
         registration, centre, reason = yield Compute(register_captures, (captures, scan.points, body, self.gates,
                                                                           self.near))
         applied = reason is None

@@ -15,10 +15,10 @@ from behaviours.relocalise import LOOKS, Relocalise, far_points, levelled_about
 from missions.settings import DEFAULTS
 from perception.geometry import depth_to_points, make_pose, planar_pose, pose_distance, transform_points
 from perception.scan import Scan
-from robot.interface import SPOT, CameraIntrinsics, RgbdCapture
+from robot.interface import SPOT, CameraIntrinsics, RgbdCapture, RobotState
 from robot.sim.spot import SimSpot
 from robot.sim.world_model import Body, Category
-from tests.fakes import resources_for, tick_until_done
+from tests.fakes import FakeRobot, resources_for, tick_until_done
 from tests.sim.spot_worlds import GREY, box_part, run, table, world_with
 
 START = planar_pose(0.0, 0.0, 0.0, SPOT.body_height)
@@ -133,3 +133,25 @@ def test_depth_nearer_than_near_to_the_camera_is_left_out():
     assert np.all(np.linalg.norm(far - (1.0, 2.0, 0.5), axis=1) > 1.9)
     with pytest.raises(ValueError, match="near"):
         Relocalise(gates=DEFAULTS.relocalisation.gates(), near=-0.1)
+
+
+def test_an_object_carried_out_of_the_stow_is_brought_back_after_the_looks_not_stowed(world_and_scan):
+    world, scan = world_and_scan
+    surveyor = SimSpot(world, seed=0, localisation_error=(0.0, 0.0), depth_noise=False, start_pose=START)
+    captures = []
+    for look in LOOKS:
+        run(surveyor, surveyor.move_hand([START @ look]))
+        captures.append(surveyor.capture_hand())
+    carry = START @ make_pose(translation=(0.35, 0.0, 0.55))
+    robot = FakeRobot(captures=captures, state_now=RobotState(
+        time=0.0, body_pose=START, hand_pose=carry, gripper_opening=0.04, holding=True, estopped=False,
+        has_lease=True, arm_stowed=False))
+    py_trees.blackboard.Blackboard.set(keys.SCAN, scan)
+
+    status = tick_until_done(Relocalise(gates=DEFAULTS.relocalisation.gates(), near=0.5), resources_for(robot),
+                             max_ticks=400)
+
+    assert status is Status.SUCCESS
+    moves = [args[0] for name, args in robot.calls if name == "move_hand"]
+    assert "stow_arm" not in [name for name, _ in robot.calls], "the stow would twist the object out"
+    np.testing.assert_allclose(moves[-1][-1], carry)  # back where it was carried
