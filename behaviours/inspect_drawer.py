@@ -94,8 +94,26 @@ def looks_reached(body_pose: np.ndarray, drawer, opening: float,
     return counts[0], counts[1]
 
 
+SECOND_LOOKS = ((72.0, 0.45), (70.0, 0.38))
+"""(pitch in degrees, camera distance in metres) of the looks taken after INSPECTION_VIEWS when one of them saw
+the object and no other agreed, or one could not be taken: a small, dark or half-hidden object scores over the
+threshold in as few as one look in two (robot.sim.zero_shot), and then two of three looks agree in half of the
+drawers that hold it, two of up to five in 70 %. From a little aside of the first looks, so that the detector
+sees another picture."""
+
 AGREEMENT = 0.1
 """Metres within which two looks' sightings count as the same object."""
+
+
+def another_look(taken: int, agreeing: int, needed: int, first: int, total: int, skipped: int = 0) -> bool:
+    """Whether to take another look into the drawer, ``taken`` of them tried (``skipped`` of those out of the
+    arm's hold) and ``agreeing`` in agreement, ``needed`` deciding: only while the agreement can still be
+    reached within the ``first`` looks, or within all ``total`` once one look saw the object or one could not
+    be taken (the second looks are for a lone sighting, and stand in for a look that saw nothing because it
+    was not taken)."""
+    budget = total if agreeing or skipped else first
+    return agreeing < needed and taken < budget and agreeing + budget - taken >= needed
+
 
 MAX_BOX_FRACTION = 0.6
 """A detection box covering more of the picture than this is the drawer or the cabinet itself, not
@@ -161,9 +179,10 @@ class InspectDrawer(Skill):
     detector for the query, from up to three views: the majority decides, and its looks must have
     seen the object in the same place (``agreeing_sightings``) inside the drawer (``inside_drawer``),
     in a box smaller than most of the picture, so one missed or false detection does not decide the
-    search; two looks that agree end it early. A look the arm cannot hold is brought nearer
-    (:func:`look_pose`), or skipped and counted as seeing nothing; fails when it can take no look at
-    all. Writes a :class:`Finding` (or None)."""
+    search; two looks that agree end it early. A lone sighting among them, or a look the arm could not
+    take, asks for the ``second`` looks (:func:`another_look`); two looks must still agree. A look the arm
+    cannot hold is brought nearer (:func:`look_pose`), or skipped and counted as seeing nothing; fails when it
+    can take no look at all. Writes a :class:`Finding` (or None)."""
 
     INPUT_PORTS = {"query": ports.QUERY, "drawer": ports.DRAWER, "opening": ports.OPENING}
     OUTPUT_PORTS = {"finding": ports.FINDING}
@@ -171,13 +190,14 @@ class InspectDrawer(Skill):
 
     def __init__(self, name: str = "inspect drawer", *, threshold: float,
                  views: tuple[tuple[float, float], ...] = INSPECTION_VIEWS,
+                 second: tuple[tuple[float, float], ...] = SECOND_LOOKS,
                  query_key: str = keys.QUERY, drawer_key: str = keys.DRAWER,
                  opening_key: str = keys.OPENING, finding_key: str = keys.FINDING,
                  inspected_key: str = keys.INSPECTED):
         super().__init__(name, reads={"query": query_key, "drawer": drawer_key, "opening": opening_key,
                                       "inspected": inspected_key},
                          writes={"finding": finding_key, "inspected": inspected_key})
-        self.threshold, self.views = threshold, views
+        self.threshold, self.views, self.second = threshold, views, second
 
     def steps(self):
         query, drawer = self.require("query"), self.require("drawer")
@@ -190,8 +210,9 @@ class InspectDrawer(Skill):
         looks: list[list[tuple[np.ndarray, float]]] = []
         agreeing: list[np.ndarray] = []
         score, skipped = 0.0, []
-        for pitch, distance in self.views:
-            if len(agreeing) >= needed or len(agreeing) + len(self.views) - len(looks) < needed:
+        views = (*self.views, *self.second)
+        for pitch, distance in views:
+            if not another_look(len(looks), len(agreeing), needed, len(self.views), len(views), len(skipped)):
                 break
             pose = yield Compute(look_pose, (self.robot.state().body_pose, handle, drawer.axis, opening,
                                              pitch, distance))

@@ -10,6 +10,7 @@ from perception.body_planning import BODY_MARGIN, NoBodyPoseError, ObstacleMap, 
 from behaviours.drawer_views import capture_burst, detect_view, log_drawers, log_view
 from behaviours.open_drawer import reaches_drawer
 from perception.drawers import fuse_detections
+from perception.drawers.fusion import plausible_drawers
 from perception.joint_optimisation import JointWeights
 from perception.path_planning import with_blocked
 from perception.viewpoints import hand_look_at, plan_viewpoints
@@ -35,9 +36,22 @@ def _plan_views(cabinet, scan, count: int, weights, blocked=()):
     return [candidates[i].pose for i in plan_viewpoints(candidates, count)]
 
 
+def view_tour(views: list[np.ndarray], start: np.ndarray) -> list[np.ndarray]:
+    """``views`` in the order a walk from ``start`` (body pose) visits them, each time the nearest one not
+    visited yet: farthest-point sampling picks them far apart in turn, and walked in that order the body
+    crossed the ring back and forth, drifting with every metre (about 2 % of each walk)."""
+    left, tour, here = list(views), [], np.asarray(start)[:2, 3]
+    while left:
+        index = int(np.argmin([np.linalg.norm(v[:2, 3] - here) for v in left]))
+        tour.append(left.pop(index))
+        here = tour[-1][:2, 3]
+    return tour
+
+
 class PlanViewpoints(Skill):
     """Valid body poses around the cabinet (rings at 1.75-2.25 m, VIEW_MARGIN clear of the rest where
-    possible), picked by farthest-point sampling."""
+    possible), picked by farthest-point sampling and visited nearest first from where the body stands
+    (:func:`view_tour`)."""
 
     INPUT_PORTS = {"cabinet": ports.CABINET, "scan": ports.SCAN, "blocked": ports.optional(ports.BLOCKED)}
     OUTPUT_PORTS = {"views": ports.VIEWS, "sightings": ports.DRAWER_ESTIMATES}
@@ -53,6 +67,7 @@ class PlanViewpoints(Skill):
     def steps(self):
         views = yield Compute(_plan_views, (self.require("cabinet"), self.require("scan"), self.count,
                                             self.weights, self.read("blocked", [])))
+        views = view_tour(views, self.robot.state().body_pose)
         self.write("views", views)
         self.write("sightings", [])
         self.recorder.poses("world/views", np.stack(views), length=0.4)
@@ -97,19 +112,32 @@ def reachable_first(drawers, floor_height: float | None, stand_offs: tuple[float
     return [d for d, ok in zip(drawers, reach) if ok] + [d for d, ok in zip(drawers, reach) if not ok]
 
 
+def search_order(drawers, cabinets, floor_height: float | None, stand_offs: tuple[float, ...], pull: float) -> list:
+    """``drawers`` in the order to open them: those that can be a cabinet's (:func:`plausible_drawers`, with
+    the ``cabinets``' scan points) first, each group :func:`reachable_first`. An estimate pulled sideways or
+    off its cabinet is seldom a drawer, and its stands and pulls cost a walk each."""
+    plausible = plausible_drawers(drawers, [c.points for c in cabinets])
+    groups = ([d for d, ok in zip(drawers, plausible) if ok], [d for d, ok in zip(drawers, plausible) if not ok])
+    return [d for group in groups for d in reachable_first(group, floor_height, stand_offs, pull)]
+
+
 class FuseDrawers(Skill):
     """Clusters this cabinet's sightings in 3D (DBSCAN on handle positions) into drawers and adds
-    them to the drawers to open, those the arm can reach first (a handle near the floor is out of reach
-    of the standing body). A cabinet with no detectable drawer is noted, not an error."""
+    them to the drawers to open (:func:`search_order`), before those of the cabinets looked at earlier (the
+    body stands at this one: the walk back across the room comes once, after its drawers): those that can be
+    a cabinet's first, and of each group those the arm can reach first (a handle near the floor is out of
+    reach of the standing body). A cabinet with no detectable drawer is noted, not an error."""
 
-    INPUT_PORTS = {"sightings": ports.optional(ports.DRAWER_ESTIMATES), "obstacles": ports.OBSTACLES}
+    INPUT_PORTS = {"sightings": ports.optional(ports.DRAWER_ESTIMATES), "obstacles": ports.OBSTACLES,
+                   "cabinets": ports.optional(ports.CABINETS)}
     INOUT_PORTS = {"drawers": ports.optional(ports.DRAWER_ESTIMATES), "log": ports.optional(ports.LOG)}
 
     def __init__(self, name: str = "fuse drawers", *, stand_offs: tuple[float, ...], pull: float, eps: float = 0.1,
                  sightings_key: str = keys.SIGHTINGS, drawers_key: str = keys.DRAWERS,
-                 log_key: str = keys.SEARCH_LOG, obstacles_key: str = keys.OBSTACLES):
+                 log_key: str = keys.SEARCH_LOG, obstacles_key: str = keys.OBSTACLES,
+                 cabinets_key: str = keys.CABINETS):
         super().__init__(name, reads={"sightings": sightings_key, "drawers": drawers_key, "log": log_key,
-                                      "obstacles": obstacles_key},
+                                      "obstacles": obstacles_key, "cabinets": cabinets_key},
                          writes={"drawers": drawers_key, "log": log_key})
         self.stand_offs, self.pull, self.eps = tuple(stand_offs), pull, eps
 
@@ -117,13 +145,13 @@ class FuseDrawers(Skill):
         sightings = self.read("sightings", [])
         fused = yield Compute(fuse_detections, (sightings,), {"eps": self.eps})
         obstacles = self.read("obstacles")
-        drawers = yield Compute(reachable_first, (list(self.read("drawers", [])) + fused,
-                                                  None if obstacles is None else obstacles.floor_height,
-                                                  self.stand_offs, self.pull))
+        drawers = yield Compute(search_order, (fused + list(self.read("drawers", [])), self.read("cabinets", []),
+                                               None if obstacles is None else obstacles.floor_height,
+                                               self.stand_offs, self.pull))
         self.write("drawers", drawers)
         note = (f"{len(fused)} drawer(s) from {len(sightings)} sighting(s)" if fused
                 else "no detectable drawer on this cabinet")
         self.write("log", list(self.read("log", [])) + [note])
-        log_drawers(self.recorder, "world/drawers/fused", fused,
-                    labels=[f"drawer {len(drawers) - len(fused) + i}" for i in range(len(fused))])
+        order = {id(d): i for i, d in enumerate(drawers)}
+        log_drawers(self.recorder, "world/drawers/fused", fused, labels=[f"drawer {order[id(d)]}" for d in fused])
         self.feedback_message = note

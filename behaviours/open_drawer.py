@@ -204,11 +204,20 @@ def refined_by(drawer: DrawerEstimate, estimates, max_shift: float) -> DrawerEst
     return refine(drawer, estimates[order[0]], max(max_shift, LONE_SHIFT) if alone else max_shift)
 
 
+DUPLICATE_SHIFT = 0.2
+"""How near (m, :func:`handle_shift`, a change of height counting three times) a drawer still to open may lie to
+the one being opened, as refined, and be the same drawer: fusion keeps two estimates of one drawer whose
+sightings lie over its 0.1 m apart (13 cm in a dev room), and a second walk, pull and inspection of it only
+cost time. Handles of neighbouring drawers lie a front's width (0.3 m or more) apart, or at least 12 cm in
+height (36 cm counted)."""
+
+
 class RefineAxis(Skill):
-    """Looks at the handle from close up (two views, each a burst of averaged captures), re-estimates
-    handle and axis, and keeps a refinement only if its handle is within ``max_shift`` of the estimate
-    (LONE_SHIFT when no other handle in the view is as near; else keeps the estimate). Drawers seen from
-    here that are not among the drawers to open yet are added to them."""
+    """Looks at the handle from close up (a burst of averaged captures, from a second hand height where the
+    first view did not refine it), re-estimates handle and axis, and keeps a refinement only if its handle is
+    within ``max_shift`` of the estimate (LONE_SHIFT when no other handle in the view is as near; else keeps
+    the estimate). Drawers seen from here that are not among the drawers to open yet are added to them;
+    those still to open that are this drawer again (DUPLICATE_SHIFT) are dropped."""
 
     INPUT_PORTS = {"drawers": ports.DRAWER_ESTIMATES}
     INOUT_PORTS = {"drawer": ports.DRAWER}
@@ -236,12 +245,30 @@ class RefineAxis(Skill):
                 continue
             try:
                 drawer = refined_by(drawer, view.estimates, self.max_shift)
-                notes.append(f"view {index}: refined")
             except RefinementRejected as rejected:
                 notes.append(f"view {index}: rejected ({rejected})")
+                continue
+            notes.append(f"view {index}: refined")
+            break  # a refinement replaces the estimate: a second one only stands in for the first
+        dropped = self._drop_duplicates(self.require("drawer"), drawer)
+        if dropped:
+            notes.append(f"{dropped} later estimate(s) of this drawer dropped")
         self.write("drawer", drawer)
         log_drawers(self.recorder, "world/drawers/refined", [drawer])
         self.feedback_message = "; ".join(notes)
+
+    def _drop_duplicates(self, estimate: DrawerEstimate, refined: DrawerEstimate) -> int:
+        """Remove the drawers after ``estimate`` in the list to open that are this drawer again (within
+        DUPLICATE_SHIFT of its ``refined`` handle, :func:`handle_shift`); how many. The loop over the list
+        reads it by index, so only those after the current one go."""
+        drawers = self.read("drawers")
+        current = next((i for i, d in enumerate(drawers or []) if d is estimate), None)
+        if current is None:
+            return 0
+        later = drawers[current + 1:]
+        kept = [d for d in later if handle_shift(refined, d) > DUPLICATE_SHIFT]
+        drawers[current + 1:] = kept
+        return len(later) - len(kept)
 
     def _add_new_drawers(self, estimates, separation: float = 0.15) -> None:
         """Append estimates farther than ``separation`` from every known drawer to the list."""

@@ -1,4 +1,5 @@
-"""Fusing per-view drawer estimates into one estimate per physical drawer (clusters of handle positions)."""
+"""Fusing per-view drawer estimates into one estimate per physical drawer (clusters of handle positions), and
+telling the fused estimates that can be a cabinet's drawers from those seen on its sides or off it."""
 
 from __future__ import annotations
 
@@ -52,3 +53,45 @@ def fuse_detections(estimates: Sequence[DrawerEstimate], eps: float = 0.1) -> li
     _, labels = connected_components(near, directed=False)  # numbered by each cluster's first estimate
     fused = [merge_estimates([e for e, label in zip(estimates, labels) if label == k]) for k in np.unique(labels)]
     return sorted(fused, key=lambda e: (-e.confidence, -e.views))
+
+
+FRONT_TURN = 45.0
+"""Degrees a drawer's pull axis may turn from its cabinet's front (the axis most of its drawers share) and
+still be taken for one of its drawers: a side panel or a wall beside the cabinet, seen as a front, gives a
+drawer pulled sideways, which no pull opens."""
+CABINET_MARGIN = 0.1
+"""Metres a drawer's handle may lie outside its cabinet's box of scan points (a handle stands out of the
+front, and the estimates are a few centimetres off)."""
+
+
+def _box_distance(point: np.ndarray, points: np.ndarray) -> float:
+    """Distance (m) from ``point`` to the axis-aligned box around ``points`` (0 inside it)."""
+    low, high = points.min(axis=0), points.max(axis=0)
+    return float(np.linalg.norm(np.maximum(np.maximum(low - point, point - high), 0.0)))
+
+
+def _front_axis(axes: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """The axis among ``axes`` (unit, horizontal) that the most weight lies within FRONT_TURN of."""
+    cosines = axes @ axes.T
+    support = (cosines >= np.cos(np.radians(FRONT_TURN))) @ weights
+    return axes[int(np.argmax(support))]
+
+
+def plausible_drawers(drawers: Sequence[DrawerEstimate], cabinets: Sequence[np.ndarray]) -> list[bool]:
+    """Whether each drawer can be one of a cabinet's: its handle within CABINET_MARGIN of the nearest
+    cabinet's box (``cabinets``: each cabinet's scan points), and its horizontal pull axis within
+    FRONT_TURN of that cabinet's front (the axis most of the cabinet's drawers share, each weighing its
+    confidence times its views). All are plausible without cabinets."""
+    if not drawers or not cabinets:
+        return [True] * len(drawers)
+    gaps = np.array([[_box_distance(d.handle_position, np.asarray(c)) for c in cabinets] for d in drawers])
+    owner, inside = np.argmin(gaps, axis=1), gaps.min(axis=1) <= CABINET_MARGIN
+    flat = np.array([[d.axis[0], d.axis[1], 0.0] for d in drawers])
+    axes = flat / np.maximum(np.linalg.norm(flat, axis=1, keepdims=True), 1e-9)
+    weights = np.array([max(d.confidence, 1e-6) * d.views for d in drawers])
+    plausible = inside.copy()
+    for cabinet in np.unique(owner[inside]):
+        members = np.flatnonzero(inside & (owner == cabinet))
+        front = _front_axis(axes[members], weights[members])
+        plausible[members] = axes[members] @ front >= np.cos(np.radians(FRONT_TURN))
+    return plausible.tolist()

@@ -275,14 +275,15 @@ class SeesIt:
 
 
 @pytest.mark.parametrize("looks, found, captures", [
-    ({1, 2}, True, 2), ({2, 3}, True, 3), ({1}, False, 3), (set(), False, 2)])
+    ({1, 2}, True, 2), ({2, 3}, True, 3), (set(), False, 2), ({3}, False, 2),
+    ({1}, False, 5), ({1, 4}, True, 4), ({2, 5}, True, 5)])  # a lone sighting asks for the two second looks
 def test_the_majority_of_up_to_three_looks_decides(drawer, looks, found, captures):
     board.set(keys.QUERY, "scissors")
     board.set(keys.OPENING, 0.3)
-    robot = robot_before_the_drawer(3)
+    robot = robot_before_the_drawer(5)
     assert tick_until_done(InspectDrawer(threshold=THRESHOLD), resources_for(robot, zero_shot=SeesIt(looks))) == Status.SUCCESS
     assert (board.get(keys.FINDING) is not None) == found
-    assert 3 - len(robot.captures) == captures  # stops as soon as two looks agree
+    assert 5 - len(robot.captures) == captures  # stops as soon as two looks agree, or nothing can agree
 
 
 def test_a_look_the_arm_cannot_hold_as_far_out_is_taken_nearer_along_its_line_of_sight(drawer):
@@ -340,14 +341,15 @@ WHOLE = (0.0, 0.0, 160.0, 110.0)  # centred near the centre, but 92 % of the 160
 
 @pytest.mark.parametrize("boxes_per_look, found", [
     ([[CORNER], [CENTRE], [CENTRE]], True),  # a false detection elsewhere is outvoted
-    ([[CORNER], [CENTRE], []], False),  # two looks that saw things in different places do not agree
+    ([[CORNER], [CENTRE], [], [], []], False),  # two looks that saw things in different places do not agree
+    ([[CENTRE], [CORNER], [], [CENTRE]], True),  # a second look agrees with a lone sighting
     ([[CORNER, CENTRE], [CENTRE]], True),  # any detection of a look may be the one that agrees
     ([[WHOLE], [WHOLE], [WHOLE]], False),  # a box of most of the picture is the drawer itself
 ])
 def test_the_looks_must_agree_on_where_the_object_is(drawer, boxes_per_look, found):
     board.set(keys.QUERY, "scissors")
     board.set(keys.OPENING, 0.3)
-    robot = robot_before_the_drawer(3)
+    robot = robot_before_the_drawer(5)
     leaf = InspectDrawer(threshold=THRESHOLD)
     assert tick_until_done(leaf, resources_for(robot, zero_shot=SeesBoxes(boxes_per_look))) == Status.SUCCESS
     finding = board.get(keys.FINDING)
@@ -398,3 +400,67 @@ def test_not_found_says_why(drawers, inspected, message):
 def test_a_finding_describes_itself():
     finding = Finding("scissors", np.array([2.0, 1.0, 0.6]), np.array([1.9, 1.0, 0.5]), np.array([1.6, 1.0, 0.5]), 0.8)
     assert "'scissors'" in finding.describe() and "(1.90, 1.00, 0.50)" in finding.describe()
+
+
+def test_drawers_that_cannot_be_a_cabinets_come_last():
+    from behaviours.look_at_cabinet import search_order
+
+    cabinet = dataclasses.make_dataclass("Cabinet", ["points"])(np.array([[2.0, 0.5, 0.0], [2.5, 1.5, 1.0]]))
+    def at(y, height, axis=(-1.0, 0.0, 0.0)):
+        return DrawerEstimate(handle_position=np.array([1.97, y, height]), axis=np.array(axis),
+                              width=0.5, height=0.2, confidence=0.9)
+
+    sideways, low, middle, high = at(1.0, 0.5, axis=(0.0, 1.0, 0.0)), at(0.8, 0.1), at(1.2, 0.6), at(1.0, 0.9)
+    order = search_order([sideways, high, low, middle], [cabinet], floor_height=0.0, **STANDS)
+    assert order[-1] is sideways and {id(d) for d in order[:3]} == {id(high), id(low), id(middle)}
+
+
+def test_views_are_walked_nearest_first():
+    from behaviours.look_at_cabinet import view_tour
+
+    views = [make_pose(translation=(x, 0.0, 0.52)) for x in (0.0, 3.0, 1.0, 2.0)]  # as farthest-point sampling picks
+    tour = view_tour(views, make_pose(translation=(-1.0, 0.0, 0.52)))
+    assert [v[0, 3] for v in tour] == [0.0, 1.0, 2.0, 3.0]
+
+
+def test_a_refined_drawer_drops_later_estimates_of_itself():
+    from behaviours.open_drawer import RefineAxis
+
+    def at(y, height):
+        return DrawerEstimate(handle_position=np.array([2.0, y, height]), axis=np.array([-1.0, 0.0, 0.0]),
+                              width=0.5, height=0.2, confidence=0.9)
+
+    current, again, below, beside = at(1.0, 0.6), at(1.15, 0.62), at(1.0, 0.45), at(1.32, 0.6)
+    drawers = [at(0.0, 0.6), current, again, below, beside]
+    board.set(keys.DRAWERS, drawers)
+    board.set(keys.DRAWER, current)
+    leaf = RefineAxis(kappa=DEFAULTS.drawers.ioa_kappa)
+    assert leaf._drop_duplicates(current, current) == 1
+    assert drawers == [drawers[0], current, below, beside]
+
+
+def test_the_drawers_of_the_cabinet_just_looked_at_come_before_those_seen_earlier():
+    from behaviours.look_at_cabinet import FuseDrawers
+
+    def at(x, height):
+        return DrawerEstimate(handle_position=np.array([x, 1.0, height]), axis=np.array([-1.0, 0.0, 0.0]),
+                              width=0.5, height=0.2, confidence=0.9)
+
+    earlier, seen_now = at(3.0, 0.6), at(2.0, 0.6)
+    board.set(keys.DRAWERS, [earlier])
+    board.set(keys.SIGHTINGS, [seen_now])
+    assert tick_until_done(FuseDrawers(**STANDS), resources_for(FakeRobot())) == Status.SUCCESS
+    drawers = board.get(keys.DRAWERS)
+    assert [d.handle_position[0] for d in drawers] == [2.0, 3.0]
+
+
+@pytest.mark.parametrize("taken, agreeing, skipped, more", [
+    (2, 0, 0, False),  # two looks saw nothing: the third cannot make a majority
+    (2, 0, 2, True),  # two looks the arm could not hold saw nothing because they were not taken
+    (3, 1, 0, True), (5, 1, 0, False),  # a lone sighting asks for the second looks, and no more
+    (2, 2, 0, False),  # two agreeing looks decide
+])
+def test_a_lone_sighting_or_a_look_not_taken_asks_for_the_second_looks(taken, agreeing, skipped, more):
+    from behaviours.inspect_drawer import another_look
+
+    assert another_look(taken, agreeing, needed=2, first=3, total=5, skipped=skipped) == more

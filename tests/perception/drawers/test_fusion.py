@@ -63,3 +63,14 @@ def test_no_estimates_fuse_to_nothing_and_eps_must_be_positive():
     assert fuse_detections([]) == []
     with pytest.raises(DrawerPerceptionError, match="eps"):
         fuse_detections([estimate((0.0, 0.0, 0.5))], eps=0.0)
+
+
+def test_drawers_pulled_sideways_or_off_their_cabinet_are_not_plausible():
+    from perception.drawers.fusion import plausible_drawers
+
+    cabinet = np.array([[-0.4, 0.0, 0.0], [0.4, 0.5, 1.0]])  # its box: the front at y = 0, pulled towards -y
+    fronts = [estimate((x, -0.03, z), confidence=0.8) for x, z in ((-0.2, 0.3), (0.2, 0.3), (0.0, 0.7))]
+    side_panel = estimate((0.42, 0.2, 0.5), axis=(1.0, 0.0, 0.0), confidence=0.9)  # a side seen as a front
+    above = estimate((0.0, -0.03, 1.6), confidence=0.9)  # nothing of the cabinet is there
+    assert plausible_drawers([*fronts, side_panel, above], [cabinet]) == [True, True, True, False, False]
+    assert plausible_drawers([side_panel, above], []) == [True, True]  # no cabinet known: all may be drawers
