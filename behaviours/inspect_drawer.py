@@ -176,7 +176,7 @@ def agreeing_sightings(looks: list[list[tuple[np.ndarray, float]]], radius: floa
 
 class InspectDrawer(Skill):
     """Holds the hand camera over the open drawer (pitched steeply down) and runs the zero-shot
-    detector for the query, from up to three views: the majority decides, and its looks must have
+    detector for the query, from three views (up to five with the second looks below): the majority decides, and its looks must have
     seen the object in the same place (``agreeing_sightings``) inside the drawer (``inside_drawer``),
     in a box smaller than most of the picture, so one missed or false detection does not decide the
     search; two looks that agree end it early. A lone sighting among them, or a look the arm could not

@@ -74,6 +74,8 @@ LEAF_CLASSES: dict[str, FailureClass] = {
     # put away (missions/trees/put_away.xml)
     "object fits drawer?": FailureClass.PLACEMENT,
     "return to drawer": FailureClass.NAVIGATION,
+    "re-localise at the drawer": FailureClass.LOCALISATION,
+    "correct the placement stand": FailureClass.NAVIGATION,
     "plan placement stand": FailureClass.PLACEMENT,
     "step up to the drawer": FailureClass.NAVIGATION,
     "place in drawer": FailureClass.PLACEMENT,

@@ -8,6 +8,8 @@
       </MetadataFields>
     </Action>
     <Action ID="Carry">
+      <input_port name="choice" type="Choice" default="{fetch/choice}">the (body pose, grasp) pair being tried; optional: read with a default, needs no writer</input_port>
+      <input_port name="target" type="QueryMatch" default="{fetch/target}">the object: its mask, points and centroid; optional: read with a default, needs no writer</input_port>
       <MetadataFields>
         <Metadata description="Bring the held object back over the body (:func:`over_the_body`; where a board above stops that, from where the hand stopped), stow the arm with it and check it is still held." />
       </MetadataFields>
@@ -79,13 +81,14 @@
     <Action ID="FuseDrawers">
       <input_port name="sightings" type="list[DrawerEstimate]" default="{search/sightings}">drawer estimates; optional: read with a default, needs no writer</input_port>
       <input_port name="obstacles" type="ObstacleMap" default="{scan/obstacles}">the obstacle map of the scan, with blocked spots added</input_port>
+      <input_port name="cabinets" type="list[QueryMatch]" default="{search/cabinets}">every cabinet found in the scan; optional: read with a default, needs no writer</input_port>
       <inout_port name="drawers" type="list[DrawerEstimate]" default="{search/drawers}">drawer estimates; optional: read with a default, needs no writer</inout_port>
       <inout_port name="log" type="list[str]" default="{search/log}">notes for the result; optional: read with a default, needs no writer</inout_port>
       <input_port name="stand_offs" type="tuple[float, ...]">parameter</input_port>
       <input_port name="pull" type="float">parameter</input_port>
       <input_port name="eps" type="float" default="0.1">parameter</input_port>
       <MetadataFields>
-        <Metadata description="Clusters this cabinet's sightings in 3D (DBSCAN on handle positions) into drawers and adds them to the drawers to open, those the arm can reach first (a handle near the floor is out of reach of the standing body)." />
+        <Metadata description="Clusters this cabinet's sightings in 3D (DBSCAN on handle positions) into drawers and adds them to the drawers to open (:func:`search_order`), before those of the cabinets looked at earlier (the body stands at this one: the walk back across the room comes once, after its drawers): those that can be a cabinet's first, and of each group those the arm can reach first (a handle near the floor is out of reach of the standing body)." />
       </MetadataFields>
     </Action>
     <Action ID="GiveUpChoice">
@@ -124,8 +127,9 @@
       <inout_port name="inspected" type="int" default="{search/inspected}">a count; optional: read with a default, needs no writer</inout_port>
       <input_port name="threshold" type="float">parameter</input_port>
       <input_port name="views" type="tuple[tuple[float, float], ...]" default="((75.0, 0.4), (68.0, 0.42), (75.0, 0.5))">parameter</input_port>
+      <input_port name="second" type="tuple[tuple[float, float], ...]" default="((72.0, 0.45), (70.0, 0.38))">parameter</input_port>
       <MetadataFields>
-        <Metadata description="Holds the hand camera over the open drawer (pitched steeply down) and runs the zero-shot detector for the query, from up to three views: the majority decides, and its looks must have seen the object in the same place (``agreeing_sightings``) inside the drawer (``inside_drawer``), in a box smaller than most of the picture, so one missed or false detection does not decide the search; two looks that agree end it early." />
+        <Metadata description="Holds the hand camera over the open drawer (pitched steeply down) and runs the zero-shot detector for the query, from three views (up to five with the second looks below): the majority decides, and its looks must have seen the object in the same place (``agreeing_sightings``) inside the drawer (``inside_drawer``), in a box smaller than most of the picture, so one missed or false detection does not decide the search; two looks that agree end it early." />
       </MetadataFields>
     </Action>
     <Action ID="LoadScan">
@@ -242,7 +246,7 @@
       <input_port name="count" type="int">parameter</input_port>
       <input_port name="weights" type="JointWeights">parameter</input_port>
       <MetadataFields>
-        <Metadata description="Valid body poses around the cabinet (rings at 1.75-2.25 m, VIEW_MARGIN clear of the rest where possible), picked by farthest-point sampling." />
+        <Metadata description="Valid body poses around the cabinet (rings at 1.75-2.25 m, VIEW_MARGIN clear of the rest where possible), picked by farthest-point sampling and visited nearest first from where the body stands (:func:`view_tour`)." />
       </MetadataFields>
     </Action>
     <Action ID="RefineAxis">
@@ -251,11 +255,13 @@
       <input_port name="kappa" type="float">parameter</input_port>
       <input_port name="max_shift" type="float" default="0.1">parameter</input_port>
       <MetadataFields>
-        <Metadata description="Looks at the handle from close up (two views, each a burst of averaged captures), re-estimates handle and axis, and keeps a refinement only if its handle is within ``max_shift`` of the estimate (LONE_SHIFT when no other handle in the view is as near; else keeps the estimate)." />
+        <Metadata description="Looks at the handle from close up (a burst of averaged captures, from a second hand height where the first view did not refine it), re-estimates handle and axis, and keeps a refinement only if its handle is within ``max_shift`` of the estimate (LONE_SHIFT when no other handle in the view is as near; else keeps the estimate)." />
       </MetadataFields>
     </Action>
     <Action ID="Release">
       <input_port name="obstacles" type="ObstacleMap" default="{scan/obstacles}">the obstacle map of the scan, with blocked spots added</input_port>
+      <input_port name="choice" type="Choice" default="{fetch/choice}">the (body pose, grasp) pair being tried; optional: read with a default, needs no writer</input_port>
+      <input_port name="target" type="QueryMatch" default="{fetch/target}">the object: its mask, points and centroid; optional: read with a default, needs no writer</input_port>
       <input_port name="drop_reach" type="float">parameter</input_port>
       <input_port name="height" type="float" default="0.25">parameter</input_port>
       <input_port name="clearance" type="float" default="0.3">parameter</input_port>
@@ -268,6 +274,7 @@
       <output_port name="report" type="Relocalisation" default="{run/relocalisation}">the latest re-localisation, applied or not</output_port>
       <input_port name="gates" type="Gates">parameter</input_port>
       <input_port name="looks" type="str" default="None">parameter</input_port>
+      <input_port name="near" type="float" default="0.0">parameter</input_port>
       <MetadataFields>
         <Metadata description="Looks around with the hand camera, registers the depth onto the scan and corrects the robot's map frame when the gates allow; writes a :class:`Relocalisation` under ``report_key``." />
       </MetadataFields>
