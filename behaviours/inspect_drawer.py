@@ -176,10 +176,10 @@ def agreeing_sightings(looks: list[list[tuple[np.ndarray, float]]], radius: floa
 
 class InspectDrawer(Skill):
     """Holds the hand camera over the open drawer (pitched steeply down) and runs the zero-shot
-    detector for the query, from three views (up to five with the second looks below): the majority decides, and its looks must have
-    seen the object in the same place (``agreeing_sightings``) inside the drawer (``inside_drawer``),
-    in a box smaller than most of the picture, so one missed or false detection does not decide the
-    search; two looks that agree end it early. A lone sighting among them, or a look the arm could not
+    detector for the query, from three views (up to five with the second looks below): the majority
+    decides, and its looks must have seen the object in the same place (``agreeing_sightings``) inside
+    the drawer (``inside_drawer``), in a box smaller than most of the picture, so one missed or false
+    detection does not decide the search; two looks that agree end it early. A lone sighting among them, or a look the arm could not
     take, asks for the ``second`` looks (:func:`another_look`); two looks must still agree. A look the arm
     cannot hold is brought nearer (:func:`look_pose`), or skipped and counted as seeing nothing; fails when it
     can take no look at all. Writes a :class:`Finding` (or None)."""
