@@ -12,7 +12,7 @@ from behaviours import keys, ports
 from behaviours.ports import Ported
 from behaviours.skill import CommandFailed, Compute, Skill, SkillFailure
 from perception import arm_kinematics
-from perception.geometry import backproject, invert, transform_points, unit
+from perception.geometry import backproject, transform_points, unit
 from perception.viewpoints import inspection_pose
 
 
@@ -68,6 +68,17 @@ rooms, and a flatter look is better than none."""
 LOOK_STEPS = (0.05, 5.0)  # metres and degrees between the distances and pitches a look is brought in by
 
 
+def _look_candidates(handle: np.ndarray, axis: np.ndarray, opening: float, pitch: float, distance: float,
+                     flattest: float | None) -> tuple[np.ndarray, int]:
+    """The hand poses :func:`look_pose` tries, in its order (at ``pitch``, nearer and nearer; then flatter),
+    and how many of them are at ``pitch`` itself."""
+    distances = np.arange(distance, min(distance, NEAREST_LOOK) - 1e-9, -LOOK_STEPS[0])
+    pitches = np.arange(pitch, min(pitch, pitch if flattest is None else flattest) - 1e-9, -LOOK_STEPS[1])
+    poses = np.stack([inspection_pose(handle, axis, opening, pitch_deg=p, view_distance=d)
+                      for p in pitches for d in distances])
+    return poses, len(distances)
+
+
 def look_pose(body_pose: np.ndarray, handle: np.ndarray, axis: np.ndarray, opening: float,
               pitch: float, distance: float, flattest: float | None = FLATTEST_LOOK) -> np.ndarray | None:
     """The hand pose of the look (``pitch`` degrees, ``distance`` m) into the drawer open ``opening`` m (its
@@ -75,11 +86,8 @@ def look_pose(body_pose: np.ndarray, handle: np.ndarray, axis: np.ndarray, openi
     its line of sight (the same pitch: the front hides as much) to the farthest distance down to
     NEAREST_LOOK, and only where none is reached, flattened (steepest first) down to ``flattest`` degrees
     (None: not at all); None when it reaches none."""
-    distances = np.arange(distance, min(distance, NEAREST_LOOK) - 1e-9, -LOOK_STEPS[0])
-    pitches = np.arange(pitch, min(pitch, pitch if flattest is None else flattest) - 1e-9, -LOOK_STEPS[1])
-    poses = np.stack([inspection_pose(handle, axis, opening, pitch_deg=p, view_distance=d)
-                      for p in pitches for d in distances])
-    reached = arm_kinematics.solve_assisted(invert(body_pose) @ poses).ok
+    poses, _ = _look_candidates(handle, axis, opening, pitch, distance, flattest)
+    reached = arm_kinematics.reached_from(body_pose, poses)
     return poses[int(np.argmax(reached))] if reached.any() else None
 
 
@@ -87,11 +95,14 @@ def looks_reached(body_pose: np.ndarray, drawer, opening: float,
                   views: tuple[tuple[float, float], ...] = INSPECTION_VIEWS) -> tuple[int, int]:
     """How many of the looks ``views`` into ``drawer`` opened ``opening`` m the arm reaches from
     ``body_pose`` at their own pitch, and how many once flattened (each brought in as :func:`look_pose`
-    does)."""
+    does): one inverse kinematics per look answers both."""
     handle = drawer.handle_position + opening * drawer.axis
-    counts = [sum(look_pose(body_pose, handle, drawer.axis, opening, pitch, distance, flattest) is not None
-                  for pitch, distance in views) for flattest in (None, FLATTEST_LOOK)]
-    return counts[0], counts[1]
+    own, flattened = 0, 0
+    for pitch, distance in views:
+        poses, at_pitch = _look_candidates(handle, drawer.axis, opening, pitch, distance, FLATTEST_LOOK)
+        reached = arm_kinematics.reached_from(body_pose, poses)
+        own, flattened = own + bool(reached[:at_pitch].any()), flattened + bool(reached.any())
+    return own, flattened
 
 
 SECOND_LOOKS = ((72.0, 0.45), (70.0, 0.38))
@@ -179,10 +190,10 @@ class InspectDrawer(Skill):
     detector for the query, from three views (up to five with the second looks below): the majority
     decides, and its looks must have seen the object in the same place (``agreeing_sightings``) inside
     the drawer (``inside_drawer``), in a box smaller than most of the picture, so one missed or false
-    detection does not decide the search; two looks that agree end it early. A lone sighting among them, or a look the arm could not
-    take, asks for the ``second`` looks (:func:`another_look`); two looks must still agree. A look the arm
-    cannot hold is brought nearer (:func:`look_pose`), or skipped and counted as seeing nothing; fails when it
-    can take no look at all. Writes a :class:`Finding` (or None)."""
+    detection does not decide the search; two looks that agree end it early. A lone sighting among them,
+    or a look the arm could not take, asks for the ``second`` looks (:func:`another_look`); two looks must
+    still agree. A look the arm cannot hold is brought nearer (:func:`look_pose`), or skipped and counted
+    as seeing nothing; fails when it can take no look at all. Writes a :class:`Finding` (or None)."""
 
     INPUT_PORTS = {"query": ports.QUERY, "drawer": ports.DRAWER, "opening": ports.OPENING}
     OUTPUT_PORTS = {"finding": ports.FINDING}

@@ -13,7 +13,7 @@ from behaviours.skill import CommandFailed, Compute, Skill, SkillFailure
 from perception import arm_kinematics
 from perception.drawers.axis import DrawerEstimate, RefinementRejected, handle_shift, refine
 from perception.body_planning import BODY_MARGIN, FOOTPRINT_BAND, ObstacleMap, footprint_free
-from perception.geometry import frame_from_x_axis, invert, make_pose, unit
+from perception.geometry import frame_from_x_axis, make_pose, unit
 from perception.path_planning import NoPathError, OccupancyGrid, plan_path, stances_reachable
 from perception.viewpoints import hand_look_at
 from robot.interface import GRIPPER_MAX_OPENING, SPOT, ImpedanceCommand
@@ -121,7 +121,7 @@ def _stand(drawer: DrawerEstimate, floor_height: float, stand_offs: tuple[float,
     bodies, reached = [], []
     for stand_off in stand_offs:
         bodies.append(_stand_at(drawer, floor_height, stand_off, shift))
-        if arm_kinematics.solve_assisted(invert(bodies[-1]) @ hands, free_roll=True).ok.all():
+        if arm_kinematics.reached_from(bodies[-1], hands, free_roll=True).all():
             reached.append(len(bodies) - 1)
     if reached and walkable is not None:  # the footprint free with the walk's margin, and a way into it
         obstacles, grid = walkable
@@ -150,7 +150,7 @@ def restand(body_pose: np.ndarray, drawer: DrawerEstimate, pull: float) -> np.nd
     out = horizontal(drawer.axis)
     for step in (0.0, *RESTAND_STEPS):
         pose = make_pose(translation=step * out) @ body_pose
-        if arm_kinematics.solve_assisted(invert(pose) @ hands, free_roll=True).ok.all():
+        if arm_kinematics.reached_from(pose, hands, free_roll=True).all():
             return None if step == 0.0 else pose
     return None
 
@@ -319,7 +319,7 @@ def arm_follows(body_pose: np.ndarray, hand: np.ndarray, waypoints: list[np.ndar
             pose = np.array(end, dtype=float)
             pose[:3, 3] = start[:3, 3] + fraction * (end[:3, 3] - start[:3, 3])
             poses.append(pose)
-    return bool(arm_kinematics.solve_assisted(invert(body_pose) @ np.stack(poses)).ok.all())
+    return bool(arm_kinematics.reached_from(body_pose, np.stack(poses)).all())
 
 
 def followable_retreats(body_pose: np.ndarray, hand: np.ndarray, drawer: DrawerEstimate) -> list[list[np.ndarray]]:

@@ -226,7 +226,7 @@ def plan_placement(body_pose: np.ndarray, grasp_pose: np.ndarray, object_points:
         lowest = inside.bottom_centre[2] + SET_DOWN - bottom
         heights = np.arange(lowest, rim - RIM_TOLERANCE - bottom, LOWER_STEP)  # the object's bottom between the walls
         poses = np.stack([make_pose(rotation, (xy[0], xy[1], z)) for z in (rim + ABOVE_RIM - bottom, *heights)])
-        ok = arm_kinematics.solve_assisted(invert(body_pose) @ poses).ok  # the body crouching or pitching
+        ok = arm_kinematics.reached_from(body_pose, poses)  # the body crouching or pitching
         if ok[0] and ok[1:].any():
             return Placement(poses[0], poses[1 + int(np.argmax(ok[1:]))], -bottom)
     raise SkillFailure("the arm reaches no hand pose that puts the object into the drawer from here")
@@ -244,7 +244,7 @@ def entry_pose(body_pose: np.ndarray, above: np.ndarray, hand_height: float) -> 
     poses[:, 2, 3] = heights
     if len(poses) == 0:
         return np.array(above, dtype=float)
-    ok = arm_kinematics.solve_assisted(invert(body_pose) @ poses).ok
+    ok = arm_kinematics.reached_from(body_pose, poses)
     return poses[int(np.argmax(ok))] if ok.any() else np.array(above, dtype=float)
 
 
@@ -254,7 +254,7 @@ def way_in(body_pose: np.ndarray, hand_pose: np.ndarray, entry: np.ndarray) -> l
     higher up rises across the open front, and swept the held object into it (put-away, seed 126)."""
     rise = np.array(hand_pose, dtype=float)
     rise[2, 3] = entry[2, 3]
-    reached = arm_kinematics.solve_assisted(invert(body_pose) @ rise[None]).ok[0]
+    reached = arm_kinematics.reached_from(body_pose, rise)[0]
     return [rise, entry] if reached else [entry]
 
 

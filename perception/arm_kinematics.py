@@ -247,6 +247,13 @@ def solve_assisted(hands_in_stand: np.ndarray, seeds: np.ndarray | None = None, 
     return AssistedIk(result.joints[rows], ok.any(axis=0), result.reason[rows], np.asarray(order)[first])
 
 
+def reached_from(body_pose: np.ndarray, hands: np.ndarray, *, free_roll: bool = False) -> np.ndarray:
+    """(N,) whether the arm, the body assisting (:func:`solve_assisted`), reaches each hand pose ``hands``
+    (N, 4, 4, or one 4x4; map frame) from the standing body at ``body_pose`` (map)."""
+    hands = np.asarray(hands, dtype=float).reshape(-1, 4, 4)
+    return solve_assisted(np.linalg.inv(np.asarray(body_pose, dtype=float)) @ hands, free_roll=free_roll).ok
+
+
 def wrist_distance(hands: np.ndarray) -> np.ndarray:
     """(N,) metres from the shoulder to the wrist centre the hand poses ``hands`` (N, 4, 4) need."""
     hands = np.asarray(hands, dtype=float).reshape(-1, 4, 4)

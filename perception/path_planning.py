@@ -375,8 +375,8 @@ def _approach_starts(grid: OccupancyGrid, goal_pose: np.ndarray, distance: float
     steps = np.arange(0.0, distance + 1.01, 0.1)  # from the goal outwards, 0.1 m apart
     first = int(np.ceil(distance / 0.1 - 1e-9))
     lines = [(_straight_line(goal_pose, steps, np.pi), [*range(first, len(steps)), *range(first - 1, 0, -1)])]
-    lines += [(_straight_line(goal_pose, np.arange(0.0, 2.01, 0.1), side), range(3, 21)) for side in _SIDEWAYS]
-    lines.append((_straight_line(goal_pose, np.arange(0.0, 2.01, 0.1), 0.0), range(3, 21)))
+    beside = np.arange(0.0, 2.01, 0.1)  # sideways or ahead: from 0.3 m out
+    lines += [(_straight_line(goal_pose, beside, direction), range(3, 21)) for direction in (*_SIDEWAYS, 0.0)]
     turnable, other = [], []
     for line, order in lines:
         free, can_turn = _free_prefix(grid, line, body), _turnable(grid, line[:, :2], body)

@@ -64,10 +64,12 @@ CABINET_MARGIN = 0.1
 front, and the estimates are a few centimetres off)."""
 
 
-def _box_distance(point: np.ndarray, points: np.ndarray) -> float:
-    """Distance (m) from ``point`` to the axis-aligned box around ``points`` (0 inside it)."""
-    low, high = points.min(axis=0), points.max(axis=0)
-    return float(np.linalg.norm(np.maximum(np.maximum(low - point, point - high), 0.0)))
+def _box_distances(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """(N, B) distance (m) from each of ``points`` (N, 3) to each axis-aligned box ``boxes`` (B, 2, 3: low,
+    high corners), 0 inside it."""
+    low, high = boxes[None, :, 0], boxes[None, :, 1]
+    outside = np.maximum(np.maximum(low - points[:, None], points[:, None] - high), 0.0)
+    return np.linalg.norm(outside, axis=2)
 
 
 def _front_axis(axes: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -84,7 +86,8 @@ def plausible_drawers(drawers: Sequence[DrawerEstimate], cabinets: Sequence[np.n
     confidence times its views). All are plausible without cabinets."""
     if not drawers or not cabinets:
         return [True] * len(drawers)
-    gaps = np.array([[_box_distance(d.handle_position, np.asarray(c)) for c in cabinets] for d in drawers])
+    boxes = np.array([[np.min(c, axis=0), np.max(c, axis=0)] for c in map(np.asarray, cabinets)])
+    gaps = _box_distances(np.array([d.handle_position for d in drawers], dtype=float), boxes)
     owner, inside = np.argmin(gaps, axis=1), gaps.min(axis=1) <= CABINET_MARGIN
     flat = np.array([[d.axis[0], d.axis[1], 0.0] for d in drawers])
     axes = flat / np.maximum(np.linalg.norm(flat, axis=1, keepdims=True), 1e-9)
